@@ -1,0 +1,32 @@
+# maeact developer entry points. Every target bootstraps .venv when it is missing.
+PY      ?= python3.11
+VENV    := .venv
+BIN     := $(VENV)/bin
+STAMP   := $(VENV)/.installed
+
+.PHONY: setup quickstart test lint bench clean
+
+$(STAMP): pyproject.toml
+	@bash scripts/check_system_deps.sh
+	@test -x $(BIN)/python || $(PY) -m venv $(VENV)
+	$(BIN)/pip install -q -e ".[dev]"
+	@touch $(STAMP)
+
+setup: $(STAMP)
+
+quickstart: $(STAMP)
+	$(BIN)/maeact quickstart
+
+test: $(STAMP)
+	$(BIN)/python -m pytest tests
+
+lint: $(STAMP)
+	$(BIN)/ruff check .
+	$(BIN)/ruff format --check .
+
+bench: $(STAMP)
+	$(BIN)/python bench/collect.py
+	$(BIN)/python bench/policy.py
+
+clean:
+	rm -rf $(VENV) .pytest_cache .ruff_cache
