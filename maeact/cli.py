@@ -1,0 +1,133 @@
+"""`maeact` command line: thin parsing on top of the library; errors are one line, never a deep traceback."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+from maeact import __version__
+
+log = logging.getLogger("maeact")
+
+# Errors that carry a complete, user-facing one-line message.
+USER_ERRORS: tuple[type[BaseException], ...] = (ValueError, FileNotFoundError, RuntimeError, KeyError)
+
+
+def _image_size(text: str) -> tuple[int, int]:
+    try:
+        h, w = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"image size must look like 480x640, got {text!r}") from None
+    if h <= 0 or w <= 0:
+        raise argparse.ArgumentTypeError(f"image size must be positive, got {text!r}")
+    return h, w
+
+
+def _cameras(text: str) -> list[str]:
+    return [c for c in text.split(",") if c]
+
+
+# -- collect ---------------------------------------------------------------------------------------------------
+def _add_collect(sub) -> None:
+    p = sub.add_parser("collect", help="scripted demonstrations -> ACT episode files")
+    p.add_argument("--task", required=True, help="transfer_cube | insertion")
+    p.add_argument("--episodes", type=int, default=50, help="good episodes to keep (default 50)")
+    p.add_argument("--out", type=Path, help="output folder (default data/sim_<task>_scripted)")
+    p.add_argument("--image-size", type=_image_size, default=(480, 640), help="HxW (default 480x640)")
+    p.add_argument("--cameras", type=_cameras, default=["top"], help="comma list (default top)")
+    p.add_argument("--workers", type=int, default=1, help="worker processes (default 1)")
+    p.add_argument("--seed", type=int, default=0, help="episode seeds are seed, seed+1, ... (default 0)")
+    p.add_argument("--keep-failed", action="store_true", help="keep episodes whose replay fails")
+    p.add_argument("--no-shadows", dest="shadows", action="store_false", help="render without shadows (~3x faster)")
+    p.add_argument(
+        "--no-compression",
+        dest="compression",
+        action="store_const",
+        const=None,
+        default="gzip",
+        help="write uncompressed images (the reference layout; ~370 MB an episode at 480x640)",
+    )
+    p.add_argument("--max-attempts", type=int, default=None, help="cap on screened episodes (default 2N+10)")
+    p.set_defaults(func=_run_collect)
+
+
+def _run_collect(args: argparse.Namespace) -> None:
+    from maeact.data.collect import collect
+
+    out = args.out or Path("data") / f"sim_{args.task}_scripted"
+    report = collect(
+        args.task,
+        args.episodes,
+        out,
+        image_size=args.image_size,
+        cameras=args.cameras,
+        workers=args.workers,
+        seed=args.seed,
+        keep_failed=args.keep_failed,
+        shadows=args.shadows,
+        compression=args.compression,
+        max_attempts=args.max_attempts,
+    )
+    print(f"{args.task}: {report.summary()}")
+
+
+# -- quickstart ------------------------------------------------------------------------------------------------
+def _add_quickstart(sub) -> None:
+    p = sub.add_parser("quickstart", help="the main job on a small default (collect a few demos per task)")
+    p.add_argument("--out", type=Path, default=Path("runs/quickstart"), help="output folder")
+    p.add_argument("--episodes", type=int, default=4, help="demonstrations per task (default 4)")
+    p.add_argument("--workers", type=int, default=2)
+    p.set_defaults(func=_run_quickstart)
+
+
+def _run_quickstart(args: argparse.Namespace) -> None:
+    from maeact.data.collect import collect
+    from maeact.envs import TASKS
+
+    for task in TASKS:
+        out = args.out / "data" / f"sim_{task}_scripted"
+        report = collect(task, args.episodes, out, image_size=(120, 160), workers=args.workers, shadows=False)
+        print(f"{task}: {report.summary()}")
+
+
+# -- entry point -----------------------------------------------------------------------------------------------
+COMMANDS: Sequence[Callable] = (_add_collect, _add_quickstart)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="maeact", description="Multi-task bimanual imitation learning (MAE-ACT).")
+    parser.add_argument("--version", action="version", version=f"maeact {__version__}")
+    parser.add_argument("-v", "--verbose", action="store_true", help="debug logging and full tracebacks")
+    sub = parser.add_subparsers(dest="command", required=True)
+    for add in COMMANDS:
+        add(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
+    log.setLevel(logging.DEBUG if args.verbose else logging.INFO)
+    try:
+        args.func(args)
+    except USER_ERRORS as e:
+        if args.verbose:
+            raise
+        message = e.args[0] if isinstance(e, KeyError) and e.args else e
+        print(f"error: {message}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(
+            "interrupted; finished episode files and checkpoints are kept (run again to resume)",
+            file=sys.stderr,
+        )
+        return 130
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

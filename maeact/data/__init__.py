@@ -1,0 +1,1 @@
+"""Demonstrations: ACT-layout episode files, scripted collection, and the training dataset."""

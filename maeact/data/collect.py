@@ -1,0 +1,250 @@
+"""`maeact collect`: scripted demonstrations -> ACT episode files, in parallel, resumable, deterministic.
+
+Two phases, both deterministic per episode seed (``seed + attempt``), so the result does not depend on the
+number of workers:
+
+1. Screen: run the end-effector script and the joint replay without rendering (~0.5 s an episode) for attempts
+   0, 1, 2, ... until `episodes` good ones exist (or `episodes` attempts with ``keep_failed``).
+2. Record: replay each selected episode again with the cameras on and write ``episode_{i}.hdf5`` atomically.
+   Files already present with the right seed are skipped, so an interrupted run resumes.
+"""
+
+from __future__ import annotations
+
+import logging
+import multiprocessing as mp
+from collections.abc import Iterable, Iterator, Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import h5py
+import mujoco
+from tqdm.auto import tqdm
+
+import maeact
+from maeact.data.atomic import write_json
+from maeact.data.hdf5 import EpisodeFileError, episode_path, read_episode, write_episode
+from maeact.data.scripted_episode import ScriptedDemo
+from maeact.envs.tasks import get_task
+
+log = logging.getLogger(__name__)
+META_FILE = "meta.json"
+
+
+class CollectError(RuntimeError):
+    """Collection cannot go on; the message says why and what to do."""
+
+
+@dataclass(frozen=True)
+class CollectSettings:
+    task: str
+    seed: int
+    image_size: tuple[int, int]
+    cameras: tuple[str, ...]
+    shadows: bool
+    compression: str | None = "gzip"
+
+    def as_json(self) -> dict:
+        d = asdict(self)
+        d["image_size"], d["cameras"] = list(self.image_size), list(self.cameras)
+        return d
+
+
+@dataclass(frozen=True)
+class Attempt:
+    seed: int
+    ee_max_reward: int
+    replay_max_reward: int
+
+    @property
+    def success(self) -> bool:
+        return self.replay_max_reward >= 4
+
+
+@dataclass
+class CollectReport:
+    out: Path
+    attempts: list[Attempt]
+    kept: list[Attempt]
+    written: int
+    skipped: int
+
+    @property
+    def success_rate(self) -> float:
+        return sum(a.success for a in self.attempts) / max(len(self.attempts), 1)
+
+    def summary(self) -> str:
+        ok = sum(a.success for a in self.attempts)
+        ee_ok = sum(a.ee_max_reward >= 4 for a in self.attempts)
+        return (
+            f"scripted success {ok}/{len(self.attempts)} ({self.success_rate:.0%}; end-effector rollout "
+            f"{ee_ok}/{len(self.attempts)}); {len(self.kept)} episodes in {self.out} "
+            f"({self.written} written, {self.skipped} already present)"
+        )
+
+
+# -- worker side: one ScriptedDemo per process, built on first use ---------------------------------------------
+_DEMO: dict[CollectSettings, ScriptedDemo] = {}
+
+
+def _demo(settings: CollectSettings) -> ScriptedDemo:
+    if settings not in _DEMO:
+        _DEMO[settings] = ScriptedDemo(
+            get_task(settings.task),
+            cameras=settings.cameras,
+            image_size=settings.image_size,
+            shadows=settings.shadows,
+        )
+    return _DEMO[settings]
+
+
+def _screen(job: tuple[CollectSettings, int]) -> Attempt:
+    settings, seed = job
+    r = _demo(settings).run(seed, record=False)
+    return Attempt(seed, r.ee_max_reward, r.replay_max_reward)
+
+
+def _record(job: tuple[CollectSettings, int, int, Path]) -> int:
+    settings, index, seed, out = job
+    r = _demo(settings).run(seed, record=True)
+    assert r.episode is not None
+    r.episode.attrs.update(
+        task=settings.task,
+        episode_seed=seed,
+        success=r.success,
+        replay_max_reward=r.replay_max_reward,
+        ee_max_reward=r.ee_max_reward,
+        maeact_version=maeact.__version__,
+    )
+    write_episode(episode_path(out, index), r.episode, compression=settings.compression)
+    return index
+
+
+def _map(fn, jobs: Sequence, workers: int, pool) -> Iterator:
+    if pool is None:
+        return map(fn, jobs)
+    return pool.imap(fn, jobs)
+
+
+# -- driver ----------------------------------------------------------------------------------------------------
+def _existing_seed(path: Path) -> int | None:
+    """Seed of an intact episode file, or None when absent/corrupt (it will be rewritten)."""
+    if not path.is_file():
+        return None
+    try:
+        with h5py.File(path, "r") as f:
+            seed = f.attrs.get("episode_seed")
+        read_episode(path, load_images=False)
+    except (EpisodeFileError, OSError):
+        log.warning("%s is unreadable; recording it again", path)
+        return None
+    return None if seed is None else int(seed)
+
+
+def _load_meta(out: Path, settings: CollectSettings) -> list[Attempt]:
+    meta_path = out / META_FILE
+    if not meta_path.is_file():
+        return []
+    import json
+
+    try:
+        meta = json.loads(meta_path.read_text())
+    except json.JSONDecodeError:
+        raise CollectError(f"{meta_path} is corrupt; delete it (episodes are re-screened, files kept)") from None
+    if meta.get("settings") != settings.as_json():
+        raise CollectError(
+            f"{out} holds episodes collected with other settings ({meta.get('settings')}); "
+            "use another --out folder or delete this one"
+        )
+    return [Attempt(**a) for a in meta.get("attempts", [])]
+
+
+def _write_meta(out: Path, settings: CollectSettings, attempts: list[Attempt], kept: list[Attempt]) -> None:
+    write_json(
+        out / META_FILE,
+        {
+            "settings": settings.as_json(),
+            "maeact_version": maeact.__version__,
+            "mujoco_version": mujoco.__version__,
+            "scripted_success": {
+                "replay": sum(a.success for a in attempts),
+                "end_effector": sum(a.ee_max_reward >= 4 for a in attempts),
+                "attempts": len(attempts),
+            },
+            "episodes": [{"index": i, **asdict(a), "success": a.success} for i, a in enumerate(kept)],
+            "attempts": [asdict(a) for a in attempts],
+        },
+    )
+
+
+def _select(attempts: Iterable[Attempt], n: int, keep_failed: bool) -> list[Attempt]:
+    chosen = [a for a in attempts if keep_failed or a.success]
+    return chosen[:n]
+
+
+def collect(
+    task: str,
+    episodes: int,
+    out: str | Path,
+    *,
+    image_size: tuple[int, int] = (480, 640),
+    cameras: Sequence[str] = ("top",),
+    workers: int = 1,
+    seed: int = 0,
+    keep_failed: bool = False,
+    shadows: bool = True,
+    compression: str | None = "gzip",
+    max_attempts: int | None = None,
+    progress: bool = True,
+) -> CollectReport:
+    """Collect `episodes` scripted demonstrations of `task` into `out` (see the module docstring).
+
+    Args:
+        max_attempts: cap on screened episodes (default ``2 * episodes + 10``); fewer good ones is an error.
+    """
+    spec = get_task(task)
+    unknown = [c for c in cameras if c not in spec.cameras]
+    if unknown:
+        raise CollectError(f"unknown camera(s) {unknown}; available: {', '.join(spec.cameras)}")
+    if episodes < 1:
+        raise CollectError(f"--episodes must be >= 1, got {episodes}")
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    size = (int(image_size[0]), int(image_size[1]))
+    settings = CollectSettings(task, int(seed), size, tuple(cameras), shadows, compression)
+    attempts = _load_meta(out, settings)
+    cap = max_attempts or 2 * episodes + 10
+    ctx = mp.get_context("spawn")
+    pool = ctx.Pool(workers) if workers > 1 else None
+    try:
+        bar = tqdm(total=episodes, desc=f"screen {task}", unit="ep", disable=not progress)
+        bar.update(min(len(_select(attempts, episodes, keep_failed)), episodes))
+        while len(_select(attempts, episodes, keep_failed)) < episodes and len(attempts) < cap:
+            missing = episodes - len(_select(attempts, episodes, keep_failed))
+            batch = min(cap - len(attempts), max(missing, workers))
+            jobs = [(settings, seed + len(attempts) + i) for i in range(batch)]
+            for attempt in _map(_screen, jobs, workers, pool):
+                attempts.append(attempt)
+                if keep_failed or attempt.success:
+                    bar.update(1)
+        bar.close()
+        kept = _select(attempts, episodes, keep_failed)
+        _write_meta(out, settings, attempts, kept)
+        if len(kept) < episodes:
+            raise CollectError(
+                f"only {len(kept)}/{len(attempts)} scripted {task} episodes succeeded (need {episodes}); "
+                "raise --max-attempts, pass --keep-failed, or check the MuJoCo version (see README)"
+            )
+        todo = [
+            (settings, i, a.seed, out) for i, a in enumerate(kept) if _existing_seed(episode_path(out, i)) != a.seed
+        ]
+        skipped = len(kept) - len(todo)
+        bar = tqdm(total=len(kept), initial=skipped, desc=f"record {task}", unit="ep", disable=not progress)
+        for _ in _map(_record, todo, workers, pool):
+            bar.update(1)
+        bar.close()
+    finally:
+        if pool is not None:
+            pool.close()
+            pool.join()
+    return CollectReport(out, attempts, kept, len(todo), skipped)

@@ -1,0 +1,150 @@
+"""Waypoint policies for the end-effector (mocap) env: how the scripted demonstrations are made.
+
+Each arm follows waypoints ``(t, xyz, quat wxyz, gripper)``; between two waypoints xyz, quaternion
+(component-wise, then renormalised) and gripper are interpolated linearly. Initial mocap poses come from the env
+at t = 0 and object poses from its ``env_state``. Times and offsets follow REFERENCE.md.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from itertools import pairwise
+
+import numpy as np
+
+
+def quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Hamilton product of two wxyz quaternions."""
+    aw, ax, ay, az = a
+    bw, bx, by, bz = b
+    return np.array(
+        [
+            aw * bw - ax * bx - ay * by - az * bz,
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+        ]
+    )
+
+
+def axis_angle_quat(axis: tuple[float, float, float], degrees: float) -> np.ndarray:
+    """wxyz quaternion of a rotation by `degrees` about `axis`."""
+    axis_arr = np.asarray(axis, dtype=float)
+    axis_arr /= np.linalg.norm(axis_arr)
+    half = np.deg2rad(degrees) / 2
+    return np.concatenate([[np.cos(half)], np.sin(half) * axis_arr])
+
+
+@dataclass(frozen=True)
+class Waypoint:
+    t: int
+    xyz: np.ndarray
+    quat: np.ndarray
+    gripper: float
+
+
+class WaypointTrajectory:
+    """Piecewise-linear interpolation through waypoints sorted by time."""
+
+    def __init__(self, waypoints: list[Waypoint]):
+        if sorted(w.t for w in waypoints) != [w.t for w in waypoints]:
+            raise ValueError("waypoints must be sorted by time")
+        self.waypoints = waypoints
+
+    def __call__(self, t: int) -> np.ndarray:
+        """Mocap pose and gripper at step t: [xyz 3, quat 4, gripper 1]."""
+        wps = self.waypoints
+        if t <= wps[0].t:
+            w = wps[0]
+            return np.concatenate([w.xyz, w.quat, [w.gripper]])
+        for prev, nxt in pairwise(wps):
+            if prev.t <= t <= nxt.t:
+                frac = (t - prev.t) / max(nxt.t - prev.t, 1)
+                xyz = prev.xyz + frac * (nxt.xyz - prev.xyz)
+                quat = prev.quat + frac * (nxt.quat - prev.quat)
+                quat = quat / np.linalg.norm(quat)
+                grip = prev.gripper + frac * (nxt.gripper - prev.gripper)
+                return np.concatenate([xyz, quat, [grip]])
+        w = wps[-1]
+        return np.concatenate([w.xyz, w.quat, [w.gripper]])
+
+
+class BimanualScript:
+    """Both arms' trajectories; called with the step index, returns the 16-D end-effector action."""
+
+    def __init__(self, left: WaypointTrajectory, right: WaypointTrajectory):
+        self.left, self.right = left, right
+
+    def __call__(self, t: int) -> np.ndarray:
+        return np.concatenate([self.left(t), self.right(t)])
+
+
+def _wp(t: int, xyz, quat, gripper: float) -> Waypoint:
+    return Waypoint(t, np.asarray(xyz, dtype=float), np.asarray(quat, dtype=float), float(gripper))
+
+
+IDENTITY = np.array([1.0, 0.0, 0.0, 0.0])
+
+
+def transfer_cube_script(init_left: np.ndarray, init_right: np.ndarray, env_state: np.ndarray) -> BimanualScript:
+    """Right arm picks the cube and hands it over to the left arm at the meeting point."""
+    cube = env_state[:3]
+    meet = np.array([0.0, 0.5, 0.25])
+    pick_quat = quat_mul(init_right[3:], axis_angle_quat((0, 1, 0), -60))
+    meet_left_quat = axis_angle_quat((1, 0, 0), 90)
+    right = WaypointTrajectory(
+        [
+            _wp(0, init_right[:3], init_right[3:], 0),
+            _wp(90, cube + [0, 0, 0.08], pick_quat, 1),
+            _wp(130, cube + [0, 0, -0.015], pick_quat, 1),
+            _wp(170, cube + [0, 0, -0.015], pick_quat, 0),
+            _wp(200, meet + [0.05, 0, 0], pick_quat, 0),
+            _wp(220, meet, pick_quat, 0),
+            _wp(310, meet, pick_quat, 1),
+            _wp(360, meet + [0.1, 0, 0], pick_quat, 1),
+            _wp(400, meet + [0.1, 0, 0], pick_quat, 1),
+        ]
+    )
+    left = WaypointTrajectory(
+        [
+            _wp(0, init_left[:3], init_left[3:], 0),
+            _wp(100, meet + [-0.1, 0, -0.02], meet_left_quat, 1),
+            _wp(260, meet + [0.02, 0, -0.02], meet_left_quat, 1),
+            _wp(310, meet + [0.02, 0, -0.02], meet_left_quat, 0),
+            _wp(360, meet + [-0.1, 0, -0.02], IDENTITY, 0),
+            _wp(400, meet + [-0.1, 0, -0.02], IDENTITY, 0),
+        ]
+    )
+    return BimanualScript(left, right)
+
+
+def insertion_script(init_left: np.ndarray, init_right: np.ndarray, env_state: np.ndarray) -> BimanualScript:
+    """Left arm lifts the socket, right arm the peg; they meet and the peg goes into the socket."""
+    peg, socket = env_state[:3], env_state[7:10]
+    meet = np.array([0.0, 0.5, 0.15])
+    lift_right = 0.00715
+    quat_right = quat_mul(init_right[3:], axis_angle_quat((0, 1, 0), -60))
+    quat_left = quat_mul(init_right[3:], axis_angle_quat((0, 1, 0), 60))
+    left = WaypointTrajectory(
+        [
+            _wp(0, init_left[:3], init_left[3:], 0),
+            _wp(120, socket + [0, 0, 0.08], quat_left, 1),
+            _wp(170, socket + [0, 0, -0.03], quat_left, 1),
+            _wp(220, socket + [0, 0, -0.03], quat_left, 0),
+            _wp(285, meet + [-0.1, 0, 0], quat_left, 0),
+            _wp(340, meet + [-0.05, 0, 0], quat_left, 0),
+            _wp(400, meet + [-0.05, 0, 0], quat_left, 0),
+        ]
+    )
+    right = WaypointTrajectory(
+        [
+            _wp(0, init_right[:3], init_right[3:], 0),
+            _wp(120, peg + [0, 0, 0.08], quat_right, 1),
+            _wp(170, peg + [0, 0, -0.03], quat_right, 1),
+            _wp(220, peg + [0, 0, -0.03], quat_right, 0),
+            _wp(285, meet + [0.1, 0, lift_right], quat_right, 0),
+            _wp(340, meet + [0.05, 0, lift_right], quat_right, 0),
+            _wp(400, meet + [0.05, 0, lift_right], quat_right, 0),
+        ]
+    )
+    return BimanualScript(left, right)

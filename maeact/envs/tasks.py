@@ -1,0 +1,106 @@
+"""Task registry: everything task-specific in one entry. Adding a task = one `register(TaskSpec(...))`."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from maeact.envs import rewards, scripted
+
+ObjectSampler = Callable[[np.random.Generator], np.ndarray]
+ScriptFactory = Callable[[np.ndarray, np.ndarray, np.ndarray], scripted.BimanualScript]
+
+
+@dataclass(frozen=True)
+class TaskSpec:
+    """One simulated task.
+
+    Attributes:
+        name: registry key (also the dataset folder suffix, ``sim_<name>_scripted``).
+        model_file: joint-position model in gym_aloha/assets.
+        ee_model_file: end-effector (mocap) model for scripted demonstrations.
+        objects: free-joint names in ``env_state`` order (7 numbers each: xyz + wxyz).
+        sample_objects: rng -> initial object poses (``env_state``), one draw per episode.
+        contact_groups: named geom groups the reward reads.
+        reward: reward stage 0..max_reward from the current contacts.
+        script: (init mocap left, init mocap right, env_state) -> waypoint policy.
+        episode_len: control steps per episode.
+    """
+
+    name: str
+    model_file: str
+    ee_model_file: str
+    objects: tuple[str, ...]
+    sample_objects: ObjectSampler
+    contact_groups: Callable[[], dict[str, tuple[str, ...]]]
+    reward: Callable[[rewards.ContactChecker], int]
+    script: ScriptFactory
+    episode_len: int = 400
+    max_reward: int = 4
+    cameras: tuple[str, ...] = field(default=("top", "angle", "front_close"))
+
+    @property
+    def env_state_dim(self) -> int:
+        return 7 * len(self.objects)
+
+
+def _pose(x: float, y: float, z: float = 0.05) -> np.ndarray:
+    return np.array([x, y, z, 1.0, 0.0, 0.0, 0.0])
+
+
+def sample_cube(rng: np.random.Generator) -> np.ndarray:
+    """Cube x in [0, 0.2], y in [0.4, 0.6]."""
+    return _pose(rng.uniform(0.0, 0.2), rng.uniform(0.4, 0.6))
+
+
+def sample_peg_and_socket(rng: np.random.Generator) -> np.ndarray:
+    """Peg x in [0.1, 0.2], socket x in [-0.2, -0.1], both y in [0.4, 0.6]."""
+    peg = _pose(rng.uniform(0.1, 0.2), rng.uniform(0.4, 0.6))
+    socket = _pose(rng.uniform(-0.2, -0.1), rng.uniform(0.4, 0.6))
+    return np.concatenate([peg, socket])
+
+
+TASKS: dict[str, TaskSpec] = {}
+
+
+def register(spec: TaskSpec) -> TaskSpec:
+    if spec.name in TASKS:
+        raise ValueError(f"task {spec.name!r} is already registered")
+    TASKS[spec.name] = spec
+    return spec
+
+
+def get_task(name: str) -> TaskSpec:
+    """The registered task called `name`, or a one-line error listing the known ones."""
+    try:
+        return TASKS[name]
+    except KeyError:
+        raise ValueError(f"unknown task {name!r}; known tasks: {', '.join(sorted(TASKS))}") from None
+
+
+register(
+    TaskSpec(
+        name="transfer_cube",
+        model_file="bimanual_viperx_transfer_cube.xml",
+        ee_model_file="bimanual_viperx_end_effector_transfer_cube.xml",
+        objects=("red_box_joint",),
+        sample_objects=sample_cube,
+        contact_groups=rewards.transfer_cube_groups,
+        reward=rewards.transfer_cube_reward,
+        script=scripted.transfer_cube_script,
+    )
+)
+register(
+    TaskSpec(
+        name="insertion",
+        model_file="bimanual_viperx_insertion.xml",
+        ee_model_file="bimanual_viperx_end_effector_insertion.xml",
+        objects=("red_peg_joint", "blue_socket_joint"),
+        sample_objects=sample_peg_and_socket,
+        contact_groups=rewards.insertion_groups,
+        reward=rewards.insertion_reward,
+        script=scripted.insertion_script,
+    )
+)
