@@ -1,0 +1,69 @@
+"""Decoder query bank: ACT's learned positions, or action expert embeddings (AE, Eq. 10-11; MAE, Eq. 12-13).
+
+Training-time gradient routing (paper, "Model Training"): for a sample of task t only its own expert embedding
+e_t receives gradient; every other e_i enters detached, so psi still learns through the mixture weights but one
+task's data never moves another task's embedding. The label ``task_id`` is read only for this routing (and for
+``selection: teacher``) and only in training mode; in eval mode it is never looked at.
+"""
+
+from __future__ import annotations
+
+from typing import ClassVar
+
+import torch
+from torch import Tensor, nn
+
+
+class PositionalQueries(nn.Module):
+    """ACT's query positions: one learned embedding per chunk step, shared by all samples.
+
+    Reads ``("encoder", "memory")`` [B, T, D] (for the batch size only). Writes ``"queries"`` [B, C, D].
+    """
+
+    component: ClassVar[str] = "queries"
+
+    def __init__(self, chunk_size: int, dim: int) -> None:
+        super().__init__()
+        self.query_embed = nn.Embedding(chunk_size, dim)
+
+    def forward(self, memory: Tensor) -> Tensor:
+        return self.query_embed.weight.expand(memory.shape[0], -1, -1)
+
+
+class ExpertQueries(nn.Module):
+    """Action expert embeddings phi in R^{N x C x 2D}, e_i = W_i phi_i in R^{C x D} (Eq. 10).
+
+    ``expert`` (AE): queries = e_{argmax psi} (Eq. 11). ``mixture`` (MAE): queries = sum_i psi_i e_i (Eq. 12-13).
+    With ``teacher=True`` the expert selection uses ``task_id`` in training (the mixture always weights by psi).
+    Reads ``("task", "probs")`` [B, N] and, in training only, ``"task_id"`` [B] (optional).
+    Writes ``"queries"`` [B, C, D].
+    """
+
+    component: ClassVar[str] = "queries"
+
+    def __init__(self, num_tasks: int, chunk_size: int, dim: int, mixture: bool, teacher: bool = False) -> None:
+        super().__init__()
+        self.mixture = mixture
+        self.teacher = teacher
+        self.phi = nn.Parameter(torch.randn(num_tasks, chunk_size, 2 * dim))
+        self.proj = nn.ModuleList(nn.Linear(2 * dim, dim) for _ in range(num_tasks))
+
+    def expert_embeddings(self) -> Tensor:
+        """e = [W_1 phi_1, ..., W_N phi_N]: [N, C, D]."""
+        return torch.stack([proj(phi) for proj, phi in zip(self.proj, self.phi, strict=True)])
+
+    def forward(self, probs: Tensor, task_id: Tensor | None = None) -> Tensor:
+        e = self.expert_embeddings()
+        if not self.training or task_id is None:  # inference: task_id is never looked at
+            if self.mixture:
+                return torch.einsum("bn,ncd->bcd", probs, e)
+            return e[probs.argmax(dim=-1)]
+        task_id = task_id.reshape(-1).long()
+        if self.mixture:
+            own = nn.functional.one_hot(task_id, e.shape[0]).to(probs.dtype)
+            return torch.einsum("bn,ncd->bcd", probs * own, e) + torch.einsum(
+                "bn,ncd->bcd", probs * (1 - own), e.detach()
+            )
+        selected = task_id if self.teacher else probs.argmax(dim=-1)
+        is_own = (selected == task_id).view(-1, 1, 1)
+        return torch.where(is_own, e[selected], e.detach()[selected])

@@ -1,0 +1,27 @@
+"""Task prototype psi: the task identifier the policy uses instead of a task ID (Eq. 8, 16)."""
+
+from __future__ import annotations
+
+from typing import ClassVar
+
+from torch import Tensor, nn
+
+
+class TaskPrototype(nn.Module):
+    """psi(o_t, z): mean-pool of the encoder memory -> Linear(D, N) -> logits; probs = softmax(logits).
+
+    The argmax of probs is the task the policy believes it runs (Eq. 8); probs weight the mixture (Eq. 12);
+    the logits feed the prototype cross-entropy (Eq. 16). Mean-pooling is our choice (the paper only says
+    "a linear layer followed by a softmax" on the encoded features).
+    Reads ``("encoder", "memory")`` [B, T, D]. Writes ``("task", "logits")``, ``("task", "probs")`` [B, N].
+    """
+
+    component: ClassVar[str] = "prototype"
+
+    def __init__(self, dim: int, num_tasks: int) -> None:
+        super().__init__()
+        self.classifier = nn.Linear(dim, num_tasks)
+
+    def forward(self, memory: Tensor) -> tuple[Tensor, Tensor]:
+        logits = self.classifier(memory.mean(dim=1))
+        return logits, logits.softmax(dim=-1)
