@@ -1,0 +1,102 @@
+"""``build_policy``: every row of the ablation (paper Table 3) as one TensorDictSequential, from config alone.
+
+Modules run in the order data flows: observation tokens -> CVAE posterior -> encoder -> prototype psi (if any)
+-> decoder queries -> decoder -> action heads. Each module reads and writes the keys listed in its docstring.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from tensordict.nn import TensorDictModule, TensorDictSequential
+from torch import nn
+
+from maeact.modules.backbone import ImageBackbone, ImageTokens, StateTokens
+from maeact.modules.config import ModelConfig
+from maeact.modules.cvae import LatentProjection, PosteriorEncoder
+from maeact.modules.embeddings import ExpertQueries, PositionalQueries
+from maeact.modules.heads import SharedHead, TaskHeads
+from maeact.modules.prototype import TaskPrototype
+from maeact.modules.transformer import EncoderInputs, TransformerDecoder, TransformerEncoder
+
+QPOS = ("observation", "qpos")
+ENV_STATE = ("observation", "env_state")
+ACTION = "action"
+ACTION_IS_PAD = "action_is_pad"
+TASK_ID = "task_id"
+MU, LOGVAR, Z = ("latent", "mu"), ("latent", "logvar"), ("latent", "z")
+LATENT_TOKEN = ("latent", "token")
+FEATURES = ("backbone", "features")
+OBS_TOKENS, OBS_POS = ("tokens", "obs"), ("tokens", "obs_pos")
+ENC_TOKENS, ENC_POS, MEMORY = ("encoder", "tokens"), ("encoder", "pos"), ("encoder", "memory")
+TASK_LOGITS, TASK_PROBS = ("task", "logits"), ("task", "probs")
+QUERIES = "queries"
+HIDDEN = ("decoder", "hidden")
+ACTION_PRED = "action_pred"
+IS_PAD_PRED = "is_pad_pred"
+
+
+def image_key(camera: str) -> tuple[str, str, str]:
+    """Key of one camera's uint8 image [B, 3, H, W]."""
+    return ("observation", "images", camera)
+
+
+def build_policy(cfg: ModelConfig | Any) -> TensorDictSequential:
+    """Build ACT / AE-ACT / MAE-ACT from ``cfg`` (a ``ModelConfig`` or an omegaconf config of one)."""
+    if not isinstance(cfg, ModelConfig):
+        from omegaconf import OmegaConf
+
+        cfg = OmegaConf.to_object(OmegaConf.merge(OmegaConf.structured(ModelConfig), cfg))
+    cfg.validate()
+    dim = cfg.hidden_dim
+    layer = {"dim": dim, "nheads": cfg.nheads, "ff_dim": cfg.ff_dim, "dropout": cfg.dropout}
+    teacher = cfg.selection == "teacher"
+    modules: list[TensorDictModule] = []
+    if cfg.observation == "images":
+        cams = [image_key(cam) for cam in cfg.cameras]
+        modules.append(TensorDictModule(ImageBackbone(cfg.backbone.weights), cams, [FEATURES]))
+        modules.append(TensorDictModule(ImageTokens(dim), [FEATURES], [OBS_TOKENS, OBS_POS]))
+    else:
+        assert cfg.env_state_dim is not None  # validated
+        modules.append(TensorDictModule(StateTokens(cfg.env_state_dim, dim), [ENV_STATE], [OBS_TOKENS, OBS_POS]))
+    posterior = PosteriorEncoder(
+        cfg.qpos_dim, cfg.action_dim, cfg.chunk_size, cfg.latent_dim, num_layers=cfg.cvae_layers, **layer
+    )
+    modules += [
+        TensorDictModule(posterior, [QPOS, ACTION, ACTION_IS_PAD], [MU, LOGVAR, Z]),
+        TensorDictModule(LatentProjection(cfg.latent_dim, dim), [Z], [LATENT_TOKEN]),
+        TensorDictModule(
+            EncoderInputs(cfg.qpos_dim, dim), [LATENT_TOKEN, QPOS, OBS_TOKENS, OBS_POS], [ENC_TOKENS, ENC_POS]
+        ),
+        TensorDictModule(TransformerEncoder(cfg.enc_layers, **layer), [ENC_TOKENS, ENC_POS], [MEMORY]),
+    ]
+    if cfg.has_prototype:
+        modules.append(TensorDictModule(TaskPrototype(dim, cfg.num_tasks), [MEMORY], [TASK_LOGITS, TASK_PROBS]))
+    if cfg.queries == "positional":
+        modules.append(TensorDictModule(PositionalQueries(cfg.chunk_size, dim), [MEMORY], [QUERIES]))
+    else:
+        experts = ExpertQueries(cfg.num_tasks, cfg.chunk_size, dim, cfg.queries == "mixture", teacher)
+        modules.append(TensorDictModule(experts, [TASK_PROBS, TASK_ID], [QUERIES]))
+    decoder = TransformerDecoder(cfg.decoder_layers, **layer)
+    modules.append(TensorDictModule(decoder, [MEMORY, ENC_POS, QUERIES], [HIDDEN]))
+    if cfg.heads == "shared":
+        modules.append(TensorDictModule(SharedHead(dim, cfg.action_dim), [HIDDEN], [ACTION_PRED, IS_PAD_PRED]))
+    else:
+        heads = TaskHeads(dim, cfg.action_dim, cfg.num_tasks, teacher)
+        modules.append(TensorDictModule(heads, [HIDDEN, TASK_PROBS, TASK_ID], [ACTION_PRED, IS_PAD_PRED]))
+    return TensorDictSequential(*modules)
+
+
+def parameter_groups(policy: nn.Module, *, lr: float, backbone_lr: float) -> list[dict[str, Any]]:
+    """Optimiser parameter groups: the image backbone at ``backbone_lr``, everything else at ``lr``.
+
+    Only trainable parameters; empty groups (the state-only variant has no backbone) are left out. Each group
+    carries a ``"name"`` for logging.
+    """
+    backbone = {id(p) for m in policy.modules() if isinstance(m, ImageBackbone) for p in m.parameters()}
+    trainable = [p for p in policy.parameters() if p.requires_grad]
+    groups = [
+        {"name": "backbone", "params": [p for p in trainable if id(p) in backbone], "lr": backbone_lr},
+        {"name": "rest", "params": [p for p in trainable if id(p) not in backbone], "lr": lr},
+    ]
+    return [group for group in groups if group["params"]]
