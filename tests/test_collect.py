@@ -1,0 +1,108 @@
+"""Scripted collection: determinism, filtering, resume, settings mismatch, and the CLI."""
+
+from __future__ import annotations
+
+import json
+
+import h5py
+import numpy as np
+import pytest
+
+from maeact.cli import main
+from maeact.data.collect import CollectError, collect
+from maeact.data.hdf5 import list_episodes, read_episode
+
+from .conftest import TINY
+
+
+def _arrays(path):
+    ep = read_episode(path)
+    return ep.qpos, ep.action, ep.env_state, ep.images["top"]
+
+
+def test_collected_episodes_are_good_and_well_formed(tiny_dataset_root):
+    for task, state_dim in (("transfer_cube", 7), ("insertion", 14)):
+        folder = tiny_dataset_root / f"sim_{task}_scripted"
+        files = list_episodes(folder)
+        assert len(files) == 2
+        meta = json.loads((folder / "meta.json").read_text())
+        assert meta["settings"]["task"] == task and len(meta["episodes"]) == 2
+        assert all(e["success"] for e in meta["episodes"])
+        ep = read_episode(files[0])
+        assert len(ep) == 400 and ep.images["top"].shape == (400, 24, 32, 3)
+        assert ep.env_state.shape == (400, state_dim)
+        assert ep.attrs["success"] and ep.attrs["task"] == task
+        # action[t] is the target at observation t: the replayed qpos follows the commanded arm joints.
+        assert np.abs(ep.qpos[1:, :6] - ep.action[:-1, :6]).mean() < 0.05
+
+
+def test_same_seed_identical_files_regardless_of_workers(tiny_cube, tmp_path):
+    other = tmp_path / "again"
+    collect("transfer_cube", 2, other, seed=0, workers=2, **TINY)
+    for a, b in zip(list_episodes(tiny_cube), list_episodes(other), strict=True):
+        for x, y in zip(_arrays(a), _arrays(b), strict=True):
+            np.testing.assert_array_equal(x, y)
+
+
+def test_different_seed_different_objects(tiny_cube, tmp_path):
+    collect("transfer_cube", 1, tmp_path / "s1", seed=1, **TINY)
+    ours = read_episode(list_episodes(tiny_cube)[0]).env_state[0]
+    theirs = read_episode(list_episodes(tmp_path / "s1")[0]).env_state[0]
+    assert not np.array_equal(ours, theirs)
+
+
+def test_resume_skips_present_and_rewrites_corrupt(tiny_cube, tmp_path):
+    folder = tmp_path / "resume"
+    folder.mkdir()
+    for p in list_episodes(tiny_cube):
+        (folder / p.name).write_bytes(p.read_bytes())
+    (folder / "meta.json").write_text((tiny_cube / "meta.json").read_text())
+    report = collect("transfer_cube", 2, folder, seed=0, **TINY)
+    assert (report.written, report.skipped) == (0, 2)
+    # A truncated file (a crash outside our atomic writes, a bad copy) is recorded again.
+    bad = folder / "episode_1.hdf5"
+    bad.write_bytes(bad.read_bytes()[:1000])
+    report = collect("transfer_cube", 3, folder, seed=0, **TINY)
+    assert (report.written, report.skipped) == (2, 1)
+    assert len(list_episodes(folder)) == 3
+    np.testing.assert_array_equal(_arrays(bad)[1], _arrays(tiny_cube / "episode_1.hdf5")[1])
+
+
+def test_other_settings_in_folder_is_an_error(tiny_cube, tmp_path):
+    folder = tmp_path / "mixed"
+    folder.mkdir()
+    (folder / "meta.json").write_text((tiny_cube / "meta.json").read_text())
+    with pytest.raises(CollectError, match="other settings"):
+        collect("transfer_cube", 2, folder, seed=5, **TINY)
+
+
+def test_too_few_successes_is_a_clear_error(tmp_path):
+    with pytest.raises(CollectError, match=r"only \d+/\d+ scripted transfer_cube episodes succeeded"):
+        collect("transfer_cube", 3, tmp_path / "cap", seed=0, max_attempts=2, **TINY)
+
+
+def test_keep_failed_records_attempts_in_order(tmp_path):
+    report = collect("transfer_cube", 1, tmp_path / "kf", seed=7, keep_failed=True, **TINY)
+    assert [a.seed for a in report.kept] == [7]
+    with h5py.File(tmp_path / "kf" / "episode_0.hdf5") as f:
+        assert f.attrs["episode_seed"] == 7
+
+
+def test_cli_errors_are_one_line(capsys, tmp_path):
+    assert main(["collect", "--task", "stack_blocks", "--out", str(tmp_path / "x")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == "error: unknown task 'stack_blocks'; known tasks: insertion, transfer_cube"
+    assert main(["collect", "--task", "insertion", "--cameras", "side", "--out", str(tmp_path / "y")]) == 2
+    assert "unknown camera(s) ['side']" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main(["collect", "--task", "insertion", "--image-size", "big"])
+    assert "image size must look like 480x640" in capsys.readouterr().err
+
+
+def test_cli_collect(capsys, tmp_path):
+    out = tmp_path / "cli"
+    code = main(["collect", "--task", "transfer_cube", "--episodes", "1", "--out", str(out),
+                 "--image-size", "24x32", "--no-shadows"])  # fmt: skip
+    assert code == 0
+    assert "scripted success 1/1" in capsys.readouterr().out
+    assert len(list_episodes(out)) == 1

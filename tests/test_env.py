@@ -1,0 +1,110 @@
+"""AlohaEnv: specs, seeding, reset inputs, bounds, and use inside ParallelEnv."""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+import pytest
+import torch
+from tensordict import TensorDict
+from torchrl.envs import EnvCreator, ParallelEnv
+from torchrl.envs.utils import check_env_specs
+
+from maeact.envs import get_task
+from maeact.envs.aloha import INIT_ENV_STATE_KEY, AlohaEnv
+
+
+def test_mujoco_gl_defaults_to_egl():
+    assert os.environ["MUJOCO_GL"] in {"egl", os.environ.get("MUJOCO_GL")}
+    import maeact  # noqa: F401  (sets it on import when unset)
+
+    assert os.environ.get("MUJOCO_GL")
+
+
+@pytest.mark.parametrize("task", ["transfer_cube", "insertion"])
+@pytest.mark.parametrize("cameras", [["top"], []])
+def test_check_env_specs(task, cameras):
+    env = AlohaEnv(task, cameras=cameras, image_size=(24, 32), shadows=False, max_steps=4, seed=0)
+    check_env_specs(env)
+    td = env.rollout(4)
+    assert td["next", "reward"].shape == (4, 1)
+    assert td["next", "truncated"][-1].item()
+    if cameras:
+        assert td["observation", "images", "top"].shape == (4, 3, 24, 32)
+        assert td["observation", "images", "top"].dtype == torch.uint8
+    assert td["observation", "env_state"].shape[-1] == get_task(task).env_state_dim
+
+
+def test_same_seed_same_objects_and_independent_generators():
+    a = AlohaEnv("insertion", cameras=[], seed=3)
+    b = AlohaEnv("insertion", cameras=[], seed=3)
+    c = AlohaEnv("insertion", cameras=[], seed=4)
+    first = [a.reset()["observation", "env_state"] for _ in range(3)]
+    second = [b.reset()["observation", "env_state"] for _ in range(3)]
+    for x, y in zip(first, second, strict=True):
+        torch.testing.assert_close(x, y)
+    assert not torch.equal(first[0], c.reset()["observation", "env_state"])
+    assert not torch.equal(first[0], first[1])
+    a.set_seed(3)
+    torch.testing.assert_close(a.reset()["observation", "env_state"], first[0])
+
+
+def test_object_ranges():
+    env = AlohaEnv("transfer_cube", cameras=[], seed=0)
+    xy = torch.stack([env.reset()["observation", "env_state"][:2] for _ in range(20)])
+    assert (xy[:, 0] >= 0).all() and (xy[:, 0] <= 0.2).all()
+    assert (xy[:, 1] >= 0.4).all() and (xy[:, 1] <= 0.6).all()
+
+
+def test_reset_with_given_object_poses():
+    env = AlohaEnv("transfer_cube", cameras=[], seed=0)
+    pose = torch.tensor([0.05, 0.45, 0.05, 1.0, 0, 0, 0], dtype=torch.float64)
+    td = env.reset(TensorDict({INIT_ENV_STATE_KEY: pose}, []))
+    np.testing.assert_allclose(td["observation", "env_state"].numpy(), pose.numpy(), atol=1e-6)
+
+
+def test_action_bounds_are_joint_ranges():
+    env = AlohaEnv("transfer_cube", cameras=[])
+    low, high = env.action_spec.space.low, env.action_spec.space.high
+    assert low.shape == (14,)
+    assert low[1].item() == pytest.approx(-1.85005) and high[1].item() == pytest.approx(1.25664)
+    assert (low[[6, 13]] < 0.1).all() and (high[[6, 13]] > 0.9).all()  # normalised grippers span ~[0, 1]
+
+
+def test_success_flag_latches_within_episode():
+    from maeact.data.scripted_episode import joint_trajectory, object_poses
+    from maeact.envs.sim import Sim
+
+    task = get_task("transfer_cube")
+    traj, _ = joint_trajectory(Sim(task, end_effector=True), 0)
+    env = AlohaEnv(task, cameras=[])
+    td = env.reset(TensorDict({INIT_ENV_STATE_KEY: torch.as_tensor(object_poses(task, 0))}, []))
+    rewards, success = [], []
+    for action in traj:
+        td["action"] = torch.as_tensor(action)
+        td = env.step(td)
+        rewards.append(td["next", "reward"].item())
+        success.append(td["next", "success"].item())
+        td = td["next"]
+    assert max(rewards) == 4
+    first = rewards.index(4)
+    assert not any(success[:first]) and all(success[first:])
+    assert td["truncated"].item()
+
+
+def _make_env():
+    return AlohaEnv("transfer_cube", cameras=["top"], image_size=(24, 32), shadows=False, max_steps=3)
+
+
+def test_parallel_env_spawn():
+    env = ParallelEnv(2, EnvCreator(_make_env), mp_start_method="spawn")
+    try:
+        env.set_seed(0)
+        td = env.rollout(3)
+        assert td.batch_size == (2, 3)
+        assert td["observation", "images", "top"].shape == (2, 3, 3, 24, 32)
+        # Workers are seeded differently: their cubes differ.
+        assert not torch.equal(td["observation", "env_state"][0, 0], td["observation", "env_state"][1, 0])
+    finally:
+        env.close()
