@@ -169,3 +169,13 @@ def test_parameter_table_format_and_groups():
     torch.optim.AdamW(groups, weight_decay=1e-4)
     state_groups = parameter_groups(build_policy(tiny()), lr=1e-4, backbone_lr=1e-5)
     assert [g["name"] for g in state_groups] == ["rest"]
+
+
+def test_docstring_examples_run():
+    import doctest
+
+    from maeact.modules import config, executors, policy, summary
+
+    for module in (config, executors, policy, summary):
+        result = doctest.testmod(module, optionflags=doctest.ELLIPSIS)
+        assert result.attempted > 0 and result.failed == 0, module.__name__

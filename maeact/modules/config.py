@@ -29,7 +29,20 @@ class BackboneConfig:
 
 @dataclass
 class ModelConfig:
-    """Architecture of the policy. Defaults are ACT's, except ``decoder_layers`` (see below)."""
+    """Architecture of the policy. Defaults are ACT's, except ``decoder_layers`` (see below).
+
+    Examples:
+        >>> from omegaconf import OmegaConf
+        >>> from maeact.modules import ModelConfig
+        >>> recipe = {"queries": "mixture", "heads": "task", "num_tasks": 2}
+        >>> cfg = OmegaConf.to_object(OmegaConf.merge(OmegaConf.structured(ModelConfig), recipe))
+        >>> cfg.has_prototype, cfg.hidden_dim
+        (True, 512)
+        >>> ModelConfig(queries="moe")
+        Traceback (most recent call last):
+        ...
+        ValueError: model.queries must be one of positional|expert|mixture, got 'moe'
+    """
 
     observation: str = "images"
     """Observation tokens: ``images`` (ResNet feature map per camera) or ``state`` (object state vector)."""

@@ -91,7 +91,18 @@ class ChunkExecutor(_Executor):
     """Query the policy every ``execute_steps`` steps per env and play the chunk in between (ACT without TE).
 
     ``execute_steps`` defaults to the chunk length C. Reads the policy's observation keys and ``"is_init"``;
-    writes ``"action"`` [B, A].
+    writes ``"action"`` [B, A]. Put the policy in eval mode first (dropout off).
+
+    Examples:
+        >>> import torch
+        >>> from tensordict import TensorDict
+        >>> from maeact.modules import ChunkExecutor, ModelConfig, build_policy
+        >>> cfg = ModelConfig(observation="state", env_state_dim=7, hidden_dim=32, ff_dim=64, chunk_size=10)
+        >>> executor = ChunkExecutor(build_policy(cfg).eval())
+        >>> obs = {"qpos": torch.zeros(3, 14), "env_state": torch.zeros(3, 7)}
+        >>> td = TensorDict({"observation": obs, "is_init": torch.ones(3, 1, dtype=torch.bool)}, [3])
+        >>> executor(td)["action"].shape
+        torch.Size([3, 14])
     """
 
     def __init__(self, policy: TensorDictModuleBase, execute_steps: int | None = None, **keys: NestedKey) -> None:
@@ -135,7 +146,20 @@ class TemporalEnsemble(_Executor):
     At step t of an env, the predictions for t come from the last min(t + 1, C) queries; prediction i (i = 0 the
     OLDEST) gets weight w_i = exp(-k i), normalised to sum 1, k = 0.01 by default. Chunks live in a ring buffer
     [B, C, C, A] indexed by (query step mod C, offset in the chunk). Reads the policy's observation keys and
-    ``"is_init"``; writes ``"action"`` [B, A].
+    ``"is_init"``; writes ``"action"`` [B, A]. Put the policy in eval mode first (dropout off).
+
+    Examples:
+        >>> import torch
+        >>> from tensordict import TensorDict
+        >>> from maeact.modules import ModelConfig, TemporalEnsemble, build_policy
+        >>> cfg = ModelConfig(observation="state", env_state_dim=7, hidden_dim=32, ff_dim=64, chunk_size=10)
+        >>> executor = TemporalEnsemble(build_policy(cfg).eval(), k=0.01)
+        >>> obs = {"qpos": torch.zeros(3, 14), "env_state": torch.zeros(3, 7)}
+        >>> for t in range(3):  # env 1 restarts at t = 2
+        ...     is_init = torch.tensor([[t == 0], [t in (0, 2)], [t == 0]])
+        ...     action = executor(TensorDict({"observation": obs, "is_init": is_init}, [3]))["action"]
+        >>> action.shape, executor.t.tolist()
+        (torch.Size([3, 14]), [3, 1, 3])
     """
 
     def __init__(self, policy: TensorDictModuleBase, k: float = 0.01, **keys: NestedKey) -> None:

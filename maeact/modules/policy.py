@@ -42,7 +42,23 @@ def image_key(camera: str) -> tuple[str, str, str]:
 
 
 def build_policy(cfg: ModelConfig | Any) -> TensorDictSequential:
-    """Build ACT / AE-ACT / MAE-ACT from ``cfg`` (a ``ModelConfig`` or an omegaconf config of one)."""
+    """Build ACT / AE-ACT / MAE-ACT from ``cfg`` (a ``ModelConfig`` or an omegaconf config of one).
+
+    Training reads ``"action"``, ``"action_is_pad"`` and ``"task_id"`` besides the observation; inference reads
+    only the observation (z = 0, task from psi). Every intermediate key stays in the output for the losses.
+
+    Examples:
+        >>> import torch
+        >>> from tensordict import TensorDict
+        >>> from maeact.modules import ModelConfig, build_policy
+        >>> cfg = ModelConfig(observation="state", env_state_dim=21, hidden_dim=32, ff_dim=64, chunk_size=10,
+        ...                   num_tasks=2, queries="mixture", heads="task")
+        >>> policy = build_policy(cfg).eval()
+        >>> obs = TensorDict({"observation": {"qpos": torch.zeros(2, 14), "env_state": torch.zeros(2, 21)}}, [2])
+        >>> out = policy(obs)
+        >>> out["action_pred"].shape, out["task", "probs"].shape
+        (torch.Size([2, 10, 14]), torch.Size([2, 2]))
+    """
     if not isinstance(cfg, ModelConfig):
         from omegaconf import OmegaConf
 
@@ -92,6 +108,15 @@ def parameter_groups(policy: nn.Module, *, lr: float, backbone_lr: float) -> lis
 
     Only trainable parameters; empty groups (the state-only variant has no backbone) are left out. Each group
     carries a ``"name"`` for logging.
+
+    Examples:
+        >>> import torch
+        >>> from maeact.modules import ModelConfig, build_policy, parameter_groups
+        >>> policy = build_policy(ModelConfig(hidden_dim=32, ff_dim=64, chunk_size=10))
+        >>> groups = parameter_groups(policy, lr=1e-5, backbone_lr=1e-5)
+        >>> [(g["name"], sum(p.numel() for p in g["params"])) for g in groups]
+        [('backbone', 11166912), ('rest', 103183)]
+        >>> optimizer = torch.optim.AdamW(groups, weight_decay=1e-4)
     """
     backbone = {id(p) for m in policy.modules() if isinstance(m, ImageBackbone) for p in m.parameters()}
     trainable = [p for p in policy.parameters() if p.requires_grad]

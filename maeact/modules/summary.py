@@ -33,6 +33,14 @@ def parameter_table(policy: nn.Module) -> list[tuple[str, int]]:
 
     A parameter belongs to the outermost module declaring a ``component`` class attribute; the rest
     (e.g. input projections) is ``other``.
+
+    Examples:
+        >>> from maeact.modules import ModelConfig, build_policy, format_parameter_table, parameter_table
+        >>> rows = parameter_table(build_policy(ModelConfig(decoder_layers=7)))
+        >>> rows[-1]
+        ('total', 83923087)
+        >>> print(format_parameter_table(rows).splitlines()[-1])
+        total                  83,923,087
     """
     counts = dict.fromkeys(COMPONENTS, 0)
     seen: set[int] = set()
