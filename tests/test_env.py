@@ -108,3 +108,13 @@ def test_parallel_env_spawn():
         assert not torch.equal(td["observation", "env_state"][0, 0], td["observation", "env_state"][1, 0])
     finally:
         env.close()
+
+
+def test_diverging_physics_terminates_the_episode_not_the_process():
+    env = AlohaEnv("transfer_cube", cameras=[], seed=0)
+    env.reset()
+    env.set_seed(0)
+    td = env.rollout(50, break_when_any_done=True)  # random joint targets over the full ranges
+    # Either it survived 50 random steps or the divergence ended the episode cleanly.
+    last = td[-1]["next"]
+    assert td.shape[0] == 50 or last["terminated"].item()

@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Sequence
 
 import numpy as np
 import torch
+from dm_control.rl.control import PhysicsError
 from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Binary, Bounded, Composite, Unbounded
 from torchrl.envs import EnvBase
@@ -13,6 +15,8 @@ from torchrl.envs import EnvBase
 from maeact.envs.robot import ACTION_DIM
 from maeact.envs.sim import Sim
 from maeact.envs.tasks import TaskSpec, get_task
+
+log = logging.getLogger(__name__)
 
 INIT_ENV_STATE_KEY = "init_env_state"
 """Optional reset input: object poses to start from (else they are drawn from the env's own generator)."""
@@ -105,15 +109,21 @@ class AlohaEnv(EnvBase):
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         action = tensordict["action"].detach().cpu().numpy()
-        obs, reward = self.sim.step(action)
+        try:
+            obs, reward = self.sim.step(action)
+            terminated = False
+        except PhysicsError as e:
+            # A wild command made the simulation diverge: end the episode (reward 0) instead of the process.
+            log.warning("%s: physics diverged at step %d (%s); episode terminated", self.task.name, self._t, e)
+            obs, reward, terminated = self.sim.observe(), 0, True
         self._t += 1
         self._success = self._success or reward >= self.task.max_reward
         truncated = self._t >= self.max_steps
         out = self._pack(obs)
         out["reward"] = torch.tensor([float(reward)])
         out["success"] = torch.tensor([self._success])
-        out["done"] = torch.tensor([truncated])
-        out["terminated"] = torch.zeros(1, dtype=torch.bool)
+        out["done"] = torch.tensor([truncated or terminated])
+        out["terminated"] = torch.tensor([terminated])
         out["truncated"] = torch.tensor([truncated])
         return out
 
