@@ -1,0 +1,237 @@
+"""Recipes: structured configs (dataclasses) + omegaconf loading, composition and validation.
+
+A recipe is YAML. ``base: [other.yaml, ...]`` merges parent recipes first (paths relative to the recipe, or
+names under ``recipes/``), so the paper's rows share their parts instead of copying them. ``key=value``
+overrides come last. Every key is typed by the dataclasses below: an unknown key is an error that names it and
+suggests the closest known one.
+"""
+
+from __future__ import annotations
+
+import difflib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from omegaconf import DictConfig, ListConfig, OmegaConf
+from omegaconf.errors import ConfigKeyError, ValidationError
+
+from maeact.losses.config import LossConfig
+from maeact.modules.config import ModelConfig
+
+RECIPES_DIR = Path(__file__).resolve().parent.parent / "recipes"
+
+
+class RecipeError(ValueError):
+    """A recipe or override that cannot be used; the message names the key or file and the fix."""
+
+
+@dataclass
+class DataConfig:
+    """Where the demonstrations are and how they become training samples."""
+
+    tasks: list[str] = field(default_factory=lambda: ["transfer_cube"])
+    """Tasks trained on; task_id i is the i-th entry. One task = a separate policy, several = a unified one."""
+    root: str = "data"
+    """Folder holding ``sim_<task>_scripted`` episode folders (``maeact collect`` writes them there)."""
+    cameras: list[str] = field(default_factory=lambda: ["top"])
+    """Cameras loaded into the cache (image policies)."""
+    image_size: list[int] | None = None
+    """Resize images to [H, W] when the cache is built (CPU-size runs); null keeps the stored size."""
+    max_episodes: int | None = None
+    """Use only the first N episodes of each task (null: all)."""
+    val_fraction: float = 0.2
+    """Share of each task's episodes held out for the validation loss (split by episode, seeded)."""
+    seed: int = 0
+    """Seed of the train/validation split."""
+    normalization: str = "pooled"
+    """Action statistics: ``pooled`` over all tasks (the reference) or ``per_task``."""
+    cache_dir: str | None = None
+    """Memmapped dataset cache; null = ``<root>/.cache``. Rebuilt when sources or chunk size change."""
+
+
+@dataclass
+class TrainConfig:
+    """Optimisation. Steps are optimiser steps; each draws ``batch_size`` samples from every task."""
+
+    steps: int | None = None
+    """Optimiser steps; null derives them from ``epochs`` as ACT did (one sample per training episode)."""
+    epochs: int = 2000
+    """ACT's epochs (2000 ~ 10k steps for 40 training episodes at batch 8); used when ``steps`` is null."""
+    batch_size: int = 8
+    """Samples per task per step (per process under DDP)."""
+    lr: float = 1e-5
+    """AdamW learning rate of everything but the backbone."""
+    lr_backbone: float = 1e-5
+    """AdamW learning rate of the image backbone."""
+    weight_decay: float = 1e-4
+    grad_clip: float | None = None
+    """Clip the global gradient norm (null: off, as ACT)."""
+    seed: int = 0
+    """Seed of parameters, sampling and the CVAE noise."""
+    device: str = "auto"
+    """``auto`` (cuda if available), ``cpu``, ``cuda``, ``cuda:1`` ..."""
+    log_every: int = 10
+    val_every: int = 200
+    """Validation loss every N steps (and at the end); the best one is kept as ``best.pt``."""
+    ckpt_every: int = 200
+    """``last.pt`` every N steps (resume point)."""
+    val_batches: int = 4
+    compile: bool = False
+    """torch.compile the policy."""
+    amp: bool = False
+    """bf16 autocast."""
+    channels_last: bool = False
+    """channels_last memory format for the image backbone."""
+    num_threads: int | None = None
+    """torch CPU threads (null: torch's default)."""
+
+
+@dataclass
+class RecipeConfig:
+    """One experiment: data, model, loss and training, plus where results go."""
+
+    name: str = "unnamed"
+    description: str = ""
+    base: list[str] = field(default_factory=list)
+    """Parent recipes merged before this one (consumed at load time)."""
+    out: str | None = None
+    """Run folder; null = ``runs/<name>``."""
+    logger: str = "csv"
+    """``csv`` or ``wandb`` (offline; CSV is always written too)."""
+    resume: bool = False
+    """Continue from ``<out>/last.pt``."""
+    data: DataConfig = field(default_factory=DataConfig)
+    model: ModelConfig = field(default_factory=ModelConfig)
+    loss: LossConfig = field(default_factory=LossConfig)
+    train: TrainConfig = field(default_factory=TrainConfig)
+
+
+def _known_keys(node: Any, prefix: str = "") -> list[str]:
+    keys = []
+    if isinstance(node, DictConfig):
+        for k in node.keys():
+            path = f"{prefix}{k}"
+            keys.append(path)
+            child = node._get_node(k)
+            if isinstance(child, DictConfig):
+                keys.extend(_known_keys(child, path + "."))
+    return keys
+
+
+def _unknown_key_error(schema: DictConfig, err: Exception, source: str) -> RecipeError:
+    key = getattr(err, "full_key", None) or str(err)
+    hint = difflib.get_close_matches(str(key), _known_keys(schema), n=1)
+    suggestion = f"; did you mean '{hint[0]}'?" if hint else ""
+    return RecipeError(f"unknown recipe key '{key}' in {source}{suggestion}")
+
+
+def resolve_recipe_path(name_or_path: str | Path, relative_to: Path | None = None) -> Path:
+    """A recipe by path, or by name under recipes/ (``mini/act_separate_cube`` -> recipes/mini/...yaml)."""
+    text = str(name_or_path)
+    candidates = [Path(text)]
+    if relative_to is not None:
+        candidates.insert(0, relative_to / text)
+    suffixed = text if text.endswith((".yaml", ".yml")) else f"{text}.yaml"
+    candidates.append(RECIPES_DIR / suffixed)
+    for c in candidates:
+        if c.is_file():
+            return c.resolve()
+    raise RecipeError(f"recipe {text!r} not found (looked in {RECIPES_DIR}); `maeact train --list` shows the recipes")
+
+
+def _load_yaml(path: Path, seen: tuple[Path, ...] = ()) -> DictConfig:
+    if path in seen:
+        raise RecipeError(f"recipe {path} includes itself through 'base'")
+    try:
+        node = OmegaConf.load(path)
+    except Exception as e:  # yaml errors carry line numbers in their message
+        raise RecipeError(f"recipe {path} is not valid YAML: {e}".splitlines()[0]) from None
+    if not isinstance(node, DictConfig):
+        raise RecipeError(f"recipe {path} must be a mapping of keys, got {type(node).__name__}")
+    parents = node.pop("base", [])
+    if isinstance(parents, str):
+        parents = [parents]
+    merged = OmegaConf.create({})
+    for parent in parents if isinstance(parents, ListConfig | list) else []:
+        merged = OmegaConf.merge(merged, _load_yaml(resolve_recipe_path(parent, path.parent), (*seen, path)))
+    return OmegaConf.merge(merged, node)
+
+
+def load_recipe(name_or_path: str | Path | None, overrides: list[str] | tuple[str, ...] = ()) -> RecipeConfig:
+    """Load, compose, override and validate a recipe; returns the typed config.
+
+    Derived fields: ``model.num_tasks`` = number of tasks, ``model.cameras`` = ``data.cameras``, and for
+    state-only models ``model.env_state_dim`` = the tasks' object slots (no dimension shared between tasks).
+    """
+    schema = OmegaConf.structured(RecipeConfig)
+    cfg = schema
+    if name_or_path is not None:
+        path = resolve_recipe_path(name_or_path)
+        try:
+            cfg = OmegaConf.merge(schema, _load_yaml(path))
+        except (ConfigKeyError, ValidationError) as e:
+            raise _recipe_error(schema, e, str(path)) from None
+    for item in overrides:
+        if "=" not in item:
+            raise RecipeError(f"override {item!r} must look like key=value (e.g. train.lr=1e-4)")
+        try:
+            cfg = OmegaConf.merge(cfg, OmegaConf.from_dotlist([item]))
+        except (ConfigKeyError, ValidationError) as e:
+            raise _recipe_error(schema, e, f"override {item!r}") from None
+    _derive(cfg)
+    try:
+        recipe: RecipeConfig = OmegaConf.to_object(cfg)
+    except ValueError as e:
+        raise RecipeError(str(e)) from None
+    validate(recipe)
+    return recipe
+
+
+def _recipe_error(schema: DictConfig, e: Exception, source: str) -> RecipeError:
+    if isinstance(e, ConfigKeyError):
+        return _unknown_key_error(schema, e, source)
+    key = getattr(e, "full_key", "?")
+    return RecipeError(f"bad value for '{key}' in {source}: {str(e).splitlines()[0]}")
+
+
+def _derive(cfg: DictConfig) -> None:
+    from maeact.envs.tasks import get_task
+
+    tasks = list(cfg.data.tasks)
+    try:
+        specs = [get_task(t) for t in tasks]
+    except ValueError as e:
+        raise RecipeError(f"data.tasks: {e}") from None
+    cfg.model.num_tasks = len(tasks)
+    cfg.model.cameras = list(cfg.data.cameras)
+    if cfg.model.observation == "state":
+        cfg.model.env_state_dim = sum(s.env_state_dim for s in specs)
+
+
+def validate(recipe: RecipeConfig) -> None:
+    """Cross-section rules (each section validates its own fields)."""
+    if not recipe.data.tasks:
+        raise RecipeError("data.tasks must name at least one task")
+    if len(set(recipe.data.tasks)) != len(recipe.data.tasks):
+        raise RecipeError(f"data.tasks repeats a task: {recipe.data.tasks}")
+    if recipe.data.normalization not in ("pooled", "per_task"):
+        raise RecipeError(f"data.normalization must be pooled|per_task, got {recipe.data.normalization!r}")
+    if not 0.0 < recipe.data.val_fraction < 1.0:
+        raise RecipeError(f"data.val_fraction must be in (0, 1), got {recipe.data.val_fraction}")
+    if recipe.data.image_size is not None and len(recipe.data.image_size) != 2:
+        raise RecipeError(f"data.image_size must be [H, W], got {recipe.data.image_size}")
+    if recipe.logger not in ("csv", "wandb"):
+        raise RecipeError(f"logger must be csv|wandb, got {recipe.logger!r}")
+    if recipe.train.batch_size < 1:
+        raise RecipeError(f"train.batch_size must be >= 1, got {recipe.train.batch_size}")
+    if recipe.model.num_tasks < 2 and recipe.model.has_prototype:
+        raise RecipeError("a task prototype (model.queries expert|mixture or model.heads task) needs >= 2 data.tasks")
+
+
+def to_yaml(recipe: RecipeConfig) -> str:
+    return OmegaConf.to_yaml(OmegaConf.structured(recipe))
+
+
+def to_dict(recipe: RecipeConfig) -> dict:
+    return OmegaConf.to_container(OmegaConf.structured(recipe), resolve=True)  # type: ignore[return-value]
