@@ -5,8 +5,12 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
+import torch
 
 from maeact.data.collect import collect
+
+# One thread: on 2 shared cores, two torch threads make small ops 15-70x slower whenever another job holds a core.
+torch.set_num_threads(1)
 
 TINY = {"image_size": (24, 32), "shadows": False, "progress": False}
 

@@ -1,0 +1,272 @@
+"""Episodes -> memmapped TensorDict cache -> per-task replay buffers -> balanced, normalised training batches.
+
+The cache is built once per (source files, cameras, image size, chunk size, split) and reused: every step of
+every episode becomes a row holding its uint8 images (optionally resized), raw qpos / object state, the raw
+action chunk of length C with its pad mask, and the task id. Rows are grouped by task and split, so each
+task's training rows are one contiguous memmap that a `TensorStorage` samples from directly: nothing is
+decoded per sample and no HDF5 file is opened in the training loop. Normalisation is applied per batch.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import shutil
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from tensordict import TensorDict
+from torchrl.data import RandomSampler, TensorDictReplayBuffer, TensorStorage
+from tqdm.auto import tqdm
+
+import maeact
+from maeact.data.hdf5 import list_episodes, read_episode
+from maeact.data.normalize import NormStats
+from maeact.envs.tasks import get_task
+
+log = logging.getLogger(__name__)
+SPLITS = ("train", "val")
+
+
+@dataclass(frozen=True)
+class SourceEpisodes:
+    """The episode files of one task and their train/validation assignment."""
+
+    task: str
+    folder: Path
+    train: tuple[Path, ...]
+    val: tuple[Path, ...]
+
+
+def task_folder(root: str | Path, task: str) -> Path:
+    return Path(root) / f"sim_{task}_scripted"
+
+
+def split_episodes(files: list[Path], val_fraction: float, seed: int) -> tuple[list[Path], list[Path]]:
+    """Seeded split by episode; at least one episode on each side."""
+    if len(files) < 2:
+        raise ValueError(f"{files[0].parent if files else 'dataset'}: need >= 2 episodes for a train/val split")
+    order = np.random.default_rng(seed).permutation(len(files))
+    n_val = min(max(1, round(val_fraction * len(files))), len(files) - 1)
+    val = sorted(order[:n_val].tolist())
+    train = sorted(order[n_val:].tolist())
+    return [files[i] for i in train], [files[i] for i in val]
+
+
+def find_sources(data, root: str | Path | None = None) -> list[SourceEpisodes]:
+    sources = []
+    for i, task in enumerate(data.tasks):
+        folder = task_folder(root or data.root, task)
+        if not folder.is_dir():
+            raise FileNotFoundError(
+                f"dataset folder {folder} for task {task!r} does not exist; "
+                f"collect it with `maeact collect --task {task} --out {folder}` or set data.root"
+            )
+        files = list_episodes(folder)
+        if data.max_episodes:
+            files = files[: data.max_episodes]
+        if not files:
+            raise FileNotFoundError(f"no episode_*.hdf5 files in {folder}; run `maeact collect --task {task}`")
+        train, val = split_episodes(files, data.val_fraction, data.seed + i)
+        sources.append(SourceEpisodes(task, folder, tuple(train), tuple(val)))
+    return sources
+
+
+def object_slots(tasks: list[str]) -> tuple[list[slice], torch.Tensor]:
+    """Each task's slice of the concatenated object state, and the [N, S] ownership mask."""
+    slices, start = [], 0
+    for task in tasks:
+        dim = get_task(task).env_state_dim
+        slices.append(slice(start, start + dim))
+        start += dim
+    owned = torch.zeros(len(tasks), start, dtype=torch.bool)
+    for i, s in enumerate(slices):
+        owned[i, s] = True
+    return slices, owned
+
+
+def action_chunks(action: torch.Tensor, chunk: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """[T, A] -> chunks [T, C, A] (zero past the end) and pad mask [T, C]."""
+    t = action.shape[0]
+    padded = torch.cat([action, action.new_zeros(chunk, action.shape[1])])
+    idx = torch.arange(t)[:, None] + torch.arange(chunk)[None, :]
+    return padded[idx], idx >= t
+
+
+def resize_frames(frames: np.ndarray, size: tuple[int, int] | None, block: int = 64) -> torch.Tensor:
+    """(T, H, W, 3) uint8 -> (T, 3, h, w) uint8, area-averaged when downsizing."""
+    x = torch.from_numpy(frames).permute(0, 3, 1, 2)
+    if size is None or tuple(x.shape[-2:]) == tuple(size):
+        return x.contiguous()
+    out = [
+        F.interpolate(x[i : i + block].float(), size=tuple(size), mode="area").round().clamp(0, 255).to(torch.uint8)
+        for i in range(0, len(x), block)
+    ]
+    return torch.cat(out)
+
+
+class TaskDatasets:
+    """Training and validation rows of every task, with their normalisation statistics.
+
+    Use `TaskDatasets.build(cfg.data, chunk_size=..., observation=...)`; `batches(split, batch_size)` yields
+    normalised batches of ``batch_size`` samples from EVERY task, concatenated (DESIGN decision 6), with keys
+    ``("observation", "qpos")``, ``("observation", "images", cam)`` (uint8) or ``("observation", "env_state")``,
+    ``"action"``, ``"action_is_pad"`` and ``"task_id"``.
+    """
+
+    def __init__(self, tasks: list[str], rows: dict[str, list[TensorDict]], stats: NormStats, cache: Path, images):
+        self.tasks = tasks
+        self.rows = rows
+        self.stats = stats
+        self.cache = cache
+        self.use_images = images
+        self.num_train_episodes = int(sum(int(td["episode"].unique().numel()) for td in rows["train"]))
+
+    # -- building ----------------------------------------------------------------------------------------------
+    @classmethod
+    def build(cls, data, *, chunk_size: int, observation: str = "images", progress: bool = True) -> TaskDatasets:
+        sources = find_sources(data)
+        images = observation == "images"
+        cameras = list(data.cameras) if images else []
+        size = tuple(data.image_size) if data.image_size else None
+        key = _cache_key(sources, cameras, size, chunk_size)
+        cache_root = Path(data.cache_dir) if data.cache_dir else Path(data.root) / ".cache"
+        cache = cache_root / key
+        if not (cache / "done.json").is_file():
+            _build_cache(cache, sources, cameras, size, chunk_size, progress)
+        rows = {
+            split: [TensorDict.load_memmap(cache / s.task / split) for s in sources] for split in SPLITS
+        }  # fmt: skip
+        stats = _load_or_compute_stats(cache, rows["train"], [s.task for s in sources], data.normalization)
+        return cls([s.task for s in sources], rows, stats, cache, images)
+
+    # -- sampling ----------------------------------------------------------------------------------------------
+    def buffers(self, split: str, batch_size: int, generator: torch.Generator) -> list[TensorDictReplayBuffer]:
+        """One replay buffer per task over its memmapped rows (uniform sampling with replacement)."""
+        return [
+            TensorDictReplayBuffer(
+                storage=TensorStorage(td), sampler=RandomSampler(), batch_size=batch_size, generator=generator
+            )
+            for td in self.rows[split]
+        ]
+
+    def batches(self, split: str, batch_size: int, *, generator: torch.Generator) -> Iterator[TensorDict]:
+        """Infinite iterator of balanced, normalised batches."""
+        buffers = self.buffers(split, batch_size, generator)
+        while True:
+            yield self.normalize(torch.cat([rb.sample() for rb in buffers]))
+
+    def normalize(self, raw: TensorDict) -> TensorDict:
+        """Cache rows -> policy inputs (normalised qpos / object state / action chunk)."""
+        task_id = raw["task_id"]
+        obs = {"qpos": self.stats.normalize_qpos(raw["qpos"])}
+        if self.use_images:
+            obs["images"] = raw["images"]
+        else:
+            obs["env_state"] = self.stats.normalize_env_state(raw["env_state"], task_id)
+        return TensorDict(
+            {
+                "observation": obs,
+                "action": self.stats.normalize_action(raw["action"], task_id),
+                "action_is_pad": raw["action_is_pad"],
+                "task_id": task_id,
+            },
+            batch_size=raw.batch_size,
+        )
+
+    def __repr__(self) -> str:
+        n = {s: [len(td) for td in self.rows[s]] for s in SPLITS}
+        return f"TaskDatasets(tasks={self.tasks}, rows={n}, cache={self.cache})"
+
+
+def _cache_key(sources: list[SourceEpisodes], cameras, size, chunk: int) -> str:
+    files = []
+    for s in sources:
+        for split in SPLITS:
+            for p in getattr(s, split):
+                st = p.stat()
+                files.append([s.task, split, str(p.resolve()), st.st_size, st.st_mtime_ns])
+    blob = json.dumps([files, cameras, size, chunk, maeact.__version__], sort_keys=True)
+    return hashlib.sha1(blob.encode()).hexdigest()[:16]
+
+
+def _episode_rows(path: Path, task_id: int, episode: int, slots, cameras, size, chunk) -> TensorDict:
+    ep = read_episode(path, cameras=cameras, load_images=bool(cameras))
+    t = len(ep)
+    total_slots = slots[1].shape[1]
+    env_state = torch.zeros(t, total_slots)
+    if ep.env_state is not None:
+        env_state[:, slots[0][task_id]] = torch.from_numpy(ep.env_state)
+    action = torch.from_numpy(ep.action)
+    chunks, pad = action_chunks(action, chunk)
+    td = TensorDict(
+        {
+            "qpos": torch.from_numpy(ep.qpos),
+            "env_state": env_state,
+            "action": chunks,
+            "action_is_pad": pad,
+            "step_action": action,
+            "task_id": torch.full((t,), task_id, dtype=torch.long),
+            "episode": torch.full((t,), episode, dtype=torch.long),
+            "step": torch.arange(t),
+        },
+        batch_size=[t],
+    )
+    if cameras:
+        td["images"] = TensorDict({c: resize_frames(ep.images[c], size) for c in cameras}, batch_size=[t])
+    return td
+
+
+def _build_cache(cache: Path, sources: list[SourceEpisodes], cameras, size, chunk: int, progress: bool) -> None:
+    """Write every (task, split) as a memmapped TensorDict; the folder appears only when complete."""
+    tmp = cache.with_name(cache.name + ".building")
+    shutil.rmtree(tmp, ignore_errors=True)
+    tasks = [s.task for s in sources]
+    slots = object_slots(tasks)
+    total = sum(len(s.train) + len(s.val) for s in sources)
+    bar = tqdm(total=total, desc="build dataset cache", unit="ep", disable=not progress)
+    episode = 0
+    for task_id, s in enumerate(sources):
+        for split in SPLITS:
+            parts = []
+            for path in getattr(s, split):
+                parts.append(_episode_rows(path, task_id, episode, slots, cameras, size, chunk))
+                episode += 1
+                bar.update(1)
+            torch.cat(parts).memmap_(tmp / s.task / split)
+    bar.close()
+    meta = {
+        "tasks": tasks,
+        "cameras": cameras,
+        "image_size": size,
+        "chunk_size": chunk,
+        "episodes": {s.task: {sp: [str(p) for p in getattr(s, sp)] for sp in SPLITS} for s in sources},
+    }
+    (tmp / "done.json").write_text(json.dumps(meta, indent=2))
+    shutil.rmtree(cache, ignore_errors=True)
+    tmp.rename(cache)
+    log.info("dataset cache written to %s", cache)
+
+
+def _load_or_compute_stats(cache: Path, train: list[TensorDict], tasks: list[str], normalization: str) -> NormStats:
+    path = cache / f"stats_{normalization}.pt"
+    if path.is_file():
+        return NormStats.from_state_dict(torch.load(path, weights_only=False))
+    _, owned = object_slots(tasks)
+    stats = NormStats.compute(
+        [td["qpos"].clone() for td in train],
+        [td["step_action"].clone() for td in train],
+        [td["env_state"].clone() for td in train],
+        owned,
+        pooled_actions=normalization == "pooled",
+    )
+    from maeact.data.atomic import atomic_path
+
+    with atomic_path(path) as tmp:
+        torch.save(stats.state_dict(), tmp)
+    return stats
