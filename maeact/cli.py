@@ -74,6 +74,30 @@ def _run_collect(args: argparse.Namespace) -> None:
     print(f"{args.task}: {report.summary()}")
 
 
+# -- info ----------------------------------------------------------------------------------------------------
+def _add_info(sub) -> None:
+    p = sub.add_parser("info", help="parameter count by component of a recipe's policy")
+    p.add_argument("--recipe", required=True, help="recipe name (see `maeact train --list`) or YAML path")
+    p.add_argument("overrides", nargs="*", help="key=value overrides, e.g. model.decoder_layers=7")
+    p.set_defaults(func=_run_info)
+
+
+def _run_info(args: argparse.Namespace) -> None:
+    from maeact.config import load_recipe
+    from maeact.modules import build_policy
+    from maeact.modules.summary import format_parameter_table, parameter_table
+
+    recipe = load_recipe(args.recipe, args.overrides)
+    m = recipe.model
+    print(
+        f"{recipe.name}: {recipe.description}\n"
+        f"tasks {recipe.data.tasks}; observation {m.observation} {m.cameras if m.observation == 'images' else ''}; "
+        f"D {m.hidden_dim}, FF {m.ff_dim}, enc {m.enc_layers}, cvae {m.cvae_layers}, dec {m.decoder_layers}, "
+        f"C {m.chunk_size}; queries {m.queries}, heads {m.heads}, loss.latent {recipe.loss.latent}"
+    )
+    print(format_parameter_table(parameter_table(build_policy(m))))
+
+
 # -- quickstart ------------------------------------------------------------------------------------------------
 def _add_quickstart(sub) -> None:
     p = sub.add_parser("quickstart", help="the main job on a small default (collect a few demos per task)")
@@ -94,7 +118,7 @@ def _run_quickstart(args: argparse.Namespace) -> None:
 
 
 # -- entry point -----------------------------------------------------------------------------------------------
-COMMANDS: Sequence[Callable] = (_add_collect, _add_quickstart)
+COMMANDS: Sequence[Callable] = (_add_collect, _add_info, _add_quickstart)
 
 
 def build_parser() -> argparse.ArgumentParser:
