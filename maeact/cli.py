@@ -98,6 +98,60 @@ def _run_info(args: argparse.Namespace) -> None:
     print(format_parameter_table(parameter_table(build_policy(m))))
 
 
+# -- eval ----------------------------------------------------------------------------------------------------
+def _add_eval(sub) -> None:
+    p = sub.add_parser("eval", help="evaluate a checkpoint with the paper's protocol")
+    p.add_argument("--ckpt", required=True, type=Path, help="runs/<run>/best.pt")
+    p.add_argument("--tasks", type=_cameras, default=None, help="comma list (default: the recipe's tasks)")
+    p.add_argument("--episodes", type=int, default=50, help="episodes per task and seed (default 50)")
+    p.add_argument("--seeds", type=int, default=3, help="evaluation seeds (default 3)")
+    p.add_argument("--temporal-ensemble", choices=["on", "off", "both"], default="both")
+    p.add_argument("--workers", type=int, default=1, help="worker processes (results do not depend on it)")
+    p.add_argument("--record", type=int, default=0, help="record the first K episodes per task to rollouts.rrd")
+    p.add_argument("--out", type=Path, default=None, help="output folder (default <ckpt folder>/eval)")
+    p.add_argument("--render-size", type=_image_size, default=None, help="HxW (default: as the training data)")
+    p.add_argument("--max-steps", type=int, default=None, help="episode length (default the task's, 400)")
+    p.set_defaults(func=_run_eval)
+
+
+def _run_eval(args: argparse.Namespace) -> None:
+    from maeact.evaluate import evaluate, results_table
+
+    report = evaluate(
+        args.ckpt,
+        tasks=args.tasks,
+        episodes=args.episodes,
+        seeds=args.seeds,
+        temporal_ensemble=args.temporal_ensemble,
+        workers=args.workers,
+        record=args.record,
+        out=args.out,
+        render_size=args.render_size,
+        max_steps=args.max_steps,
+    )
+    print(results_table([report]))
+    print(f"results: {report['out']}/eval.json")
+    if "recording" in report:
+        print(f"recording: {report['recording']}  (open it with `rerun {report['recording']}`)")
+
+
+# -- view ----------------------------------------------------------------------------------------------------
+def _add_view(sub) -> None:
+    p = sub.add_parser("view", help="record dataset episodes for the Rerun viewer")
+    p.add_argument("target", type=Path, help="an episode folder or one episode_<i>.hdf5")
+    p.add_argument("--out", type=Path, default=None, help=".rrd file (default next to the data)")
+    p.add_argument("--episodes", type=int, default=None, help="first K episodes of a folder (default all)")
+    p.add_argument("--cameras", type=_cameras, default=None, help="comma list (default all)")
+    p.set_defaults(func=_run_view)
+
+
+def _run_view(args: argparse.Namespace) -> None:
+    from maeact.rerun_log import run_view
+
+    path = run_view(args.target, args.out, args.episodes, args.cameras)
+    print(f"recording: {path}  (open it with `rerun {path}`)")
+
+
 # -- quickstart ------------------------------------------------------------------------------------------------
 def _add_quickstart(sub) -> None:
     p = sub.add_parser("quickstart", help="the main job on a small default (collect a few demos per task)")
@@ -118,7 +172,7 @@ def _run_quickstart(args: argparse.Namespace) -> None:
 
 
 # -- entry point -----------------------------------------------------------------------------------------------
-COMMANDS: Sequence[Callable] = (_add_collect, _add_info, _add_quickstart)
+COMMANDS: Sequence[Callable] = (_add_collect, _add_info, _add_eval, _add_view, _add_quickstart)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -1,0 +1,81 @@
+"""Evaluator: protocol figures, determinism across workers, eval.json, the table, and the rollout recording."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+import torch
+
+from maeact.checkpoint import save_checkpoint
+from maeact.config import load_recipe
+from maeact.data.dataset import TaskDatasets
+from maeact.evaluate import EVAL_SEED_BASE, evaluate, results_table
+from maeact.modules import build_policy
+from maeact.rerun_log import Recording
+
+TINY_MODEL = ["model.hidden_dim=32", "model.ff_dim=64", "model.enc_layers=1", "model.cvae_layers=1",
+              "model.chunk_size=10"]  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def untrained_ckpt(tiny_dataset_root, tmp_path_factory):
+    """A real (untrained) MAE-ACT state-only checkpoint with statistics from real episodes."""
+    tmp = tmp_path_factory.mktemp("ckpt")
+    recipe = load_recipe(None, ["name=tiny", f"data.root={tiny_dataset_root}", f"data.cache_dir={tmp / 'cache'}",
+                                "data.tasks=[transfer_cube,insertion]", "model.observation=state",
+                                "model.queries=mixture", "model.heads=task", *TINY_MODEL])  # fmt: skip
+    ds = TaskDatasets.build(recipe.data, chunk_size=10, observation="state", progress=False)
+    torch.manual_seed(0)
+    return save_checkpoint(tmp / "best.pt", recipe=recipe, policy=build_policy(recipe.model), stats=ds.stats, step=0)
+
+
+def test_eval_report_and_determinism_across_workers(untrained_ckpt, tmp_path):
+    kwargs = {"episodes": 2, "seeds": 2, "max_steps": 12, "progress": False}
+    one = evaluate(untrained_ckpt, workers=1, out=tmp_path / "w1", **kwargs)
+    two = evaluate(untrained_ckpt, workers=2, out=tmp_path / "w2", **kwargs)
+    digests = [(e["task"], e["seed"], e["episode"], e["temporal_ensemble"], e["digest"]) for e in one["episodes"]]
+    assert digests == [
+        (e["task"], e["seed"], e["episode"], e["temporal_ensemble"], e["digest"]) for e in two["episodes"]
+    ]
+    assert len(one["episodes"]) == 2 * 2 * 2 * 2  # tasks x modes x seeds x episodes
+    assert {e["seed"] for e in one["episodes"]} == {EVAL_SEED_BASE, 2 * EVAL_SEED_BASE}
+    # The two modes run the same start poses but act differently.
+    te = {(e["task"], e["seed"], e["episode"]): e["digest"] for e in one["episodes"] if e["temporal_ensemble"]}
+    chunk = {(e["task"], e["seed"], e["episode"]): e["digest"] for e in one["episodes"] if not e["temporal_ensemble"]}
+    assert te.keys() == chunk.keys() and te != chunk
+    saved = json.loads((tmp_path / "w1" / "eval.json").read_text())
+    assert saved["checkpoint_sha256"] == one["checkpoint_sha256"] and saved["maeact_version"]
+    cube = saved["summary"]["transfer_cube"]["te"]
+    assert cube["episodes"] == 4 and len(cube["success"]["per_seed"]) == 2
+    assert 0.0 <= cube["task_accuracy"]["mean"] <= 1.0
+    table = (tmp_path / "w1" / "table.md").read_text()
+    assert table.startswith("| Model | Peg Insertion w/ TE Success") and "| tiny |" in table
+
+
+def test_eval_records_rollouts(untrained_ckpt, tmp_path):
+    report = evaluate(untrained_ckpt, tasks=["insertion"], episodes=1, seeds=1, max_steps=8, record=1,
+                      temporal_ensemble="on", out=tmp_path, progress=False)  # fmt: skip
+    rec = Recording(report["recording"])
+    assert rec.episodes() == [0]
+    steps, probs = rec.task_probs(0)
+    assert len(steps) == 8 and set(probs) == {"transfer_cube", "insertion"}
+    entities = rec.entities()
+    assert "episode_0/camera/top" in entities and "episode_0/reward" in entities
+    assert "episode_0/action_chunk/left_waist" in entities
+
+
+def test_results_table_layout():
+    stat = {"success": {"mean": 0.5, "std": 0.1}, "return": {"mean": 300.0, "std": 5.0}}
+    report = {"name": "row", "summary": {"insertion": {"te": stat, "no_te": stat}, "transfer_cube": {"te": stat}}}
+    lines = results_table([report]).splitlines()
+    assert lines[2] == "| row | 0.50±0.10 | 300.0±5.0 | 0.50±0.10 | 300.0±5.0 | 0.50±0.10 | 300.0±5.0 | - | - |"
+
+
+def test_eval_errors(untrained_ckpt, tmp_path):
+    with pytest.raises(FileNotFoundError, match="does not exist; train one"):
+        evaluate(tmp_path / "missing.pt", progress=False)
+    with pytest.raises(ValueError, match="unknown task 'stack'"):
+        evaluate(untrained_ckpt, tasks=["stack"], progress=False)
+    with pytest.raises(ValueError, match="on\\|off\\|both"):
+        evaluate(untrained_ckpt, temporal_ensemble="sometimes", progress=False)
