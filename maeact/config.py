@@ -110,7 +110,7 @@ class RecipeConfig:
 def _known_keys(node: Any, prefix: str = "") -> list[str]:
     keys = []
     if isinstance(node, DictConfig):
-        for k in node.keys():
+        for k in node:
             path = f"{prefix}{k}"
             keys.append(path)
             child = node._get_node(k)
