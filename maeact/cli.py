@@ -98,6 +98,23 @@ def _run_info(args: argparse.Namespace) -> None:
     print(format_parameter_table(parameter_table(build_policy(m))))
 
 
+# -- train ---------------------------------------------------------------------------------------------------
+def _add_train(sub) -> None:
+    p = sub.add_parser(
+        "train",
+        help="train a recipe: maeact train recipe=<name or path> [key=value ...] | --list",
+        description="Train a recipe. `maeact train --list` prints the recipes.",
+    )
+    p.add_argument("args", nargs=argparse.REMAINDER, help="recipe=<name or path> and key=value overrides")
+    p.set_defaults(func=_run_train)
+
+
+def _run_train(args: argparse.Namespace) -> None:
+    from maeact.train import run_train_cli
+
+    run_train_cli(args.args)
+
+
 # -- eval ----------------------------------------------------------------------------------------------------
 def _add_eval(sub) -> None:
     p = sub.add_parser("eval", help="evaluate a checkpoint with the paper's protocol")
@@ -172,7 +189,7 @@ def _run_quickstart(args: argparse.Namespace) -> None:
 
 
 # -- entry point -----------------------------------------------------------------------------------------------
-COMMANDS: Sequence[Callable] = (_add_collect, _add_info, _add_eval, _add_view, _add_quickstart)
+COMMANDS: Sequence[Callable] = (_add_collect, _add_info, _add_train, _add_eval, _add_view, _add_quickstart)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -187,7 +204,12 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv[:1] == ["train"]:  # its options (--list) and key=value overrides are parsed by maeact.train
+        args = parser.parse_args(["train"])
+        args.args = argv[1:]
+    else:
+        args = parser.parse_args(argv)
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
     log.setLevel(logging.DEBUG if args.verbose else logging.INFO)
     try:
