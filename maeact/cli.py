@@ -171,21 +171,51 @@ def _run_view(args: argparse.Namespace) -> None:
 
 # -- quickstart ------------------------------------------------------------------------------------------------
 def _add_quickstart(sub) -> None:
-    p = sub.add_parser("quickstart", help="the main job on a small default (collect a few demos per task)")
+    p = sub.add_parser(
+        "quickstart", help="the main job on a small default: collect, train a mini MAE-ACT, evaluate, record"
+    )
     p.add_argument("--out", type=Path, default=Path("runs/quickstart"), help="output folder")
     p.add_argument("--episodes", type=int, default=4, help="demonstrations per task (default 4)")
+    p.add_argument("--steps", type=int, default=300, help="training steps (default 300)")
+    p.add_argument("--eval-episodes", type=int, default=2, help="evaluation episodes per task and mode")
     p.add_argument("--workers", type=int, default=2)
     p.set_defaults(func=_run_quickstart)
 
 
+QUICKSTART_RECIPE = "mini/mae_act_ukh"
+
+
 def _run_quickstart(args: argparse.Namespace) -> None:
+    from maeact.config import load_recipe
     from maeact.data.collect import collect
     from maeact.envs import TASKS
+    from maeact.evaluate import evaluate, results_table
+    from maeact.training import train
 
+    data_root = args.out / "data"
+    print(f"[1/3] collecting {args.episodes} scripted demonstrations per task into {data_root}")
     for task in TASKS:
-        out = args.out / "data" / f"sim_{task}_scripted"
-        report = collect(task, args.episodes, out, image_size=(120, 160), workers=args.workers, shadows=False)
-        print(f"{task}: {report.summary()}")
+        report = collect(
+            task, args.episodes, data_root / f"sim_{task}_scripted", image_size=(120, 160), workers=args.workers,
+            shadows=False,
+        )  # fmt: skip
+        print(f"  {task}: {report.summary()}")
+    print(f"[2/3] training {QUICKSTART_RECIPE} for {args.steps} steps")
+    recipe = load_recipe(
+        QUICKSTART_RECIPE,
+        [f"data.root={data_root}", f"out={args.out / 'train'}", f"train.steps={args.steps}", "train.val_every=100",
+         "train.ckpt_every=100"],
+    )  # fmt: skip
+    run = train(recipe)
+    print(f"  run folder: {run} (config.yaml, metrics, best.pt, last.pt)")
+    print(f"[3/3] evaluating {run / 'best.pt'} ({args.eval_episodes} episodes per task and mode, 1 recorded)")
+    report = evaluate(
+        run / "best.pt", episodes=args.eval_episodes, seeds=1, workers=args.workers, record=1, out=args.out / "eval"
+    )
+    print(results_table([report]))
+    print(f"results: {report['out']}/eval.json")
+    print(f"recording: {report['recording']}  (open it with `rerun {report['recording']}`)")
+    print("(a 300-step model on 4 demonstrations is a smoke test of the pipeline, not a trained policy)")
 
 
 # -- entry point -----------------------------------------------------------------------------------------------
