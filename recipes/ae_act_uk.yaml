@@ -1,0 +1,3 @@
+base: [ae_act_u.yaml, _rows/k.yaml]
+name: ae_act_uk
+description: AE-ACT U+K - AE-ACT U plus latent disentanglement (symKL + KL-Gaussian), reference configuration

@@ -1,0 +1,3 @@
+base: [mae_act_u.yaml, _rows/h.yaml]
+name: mae_act_uh
+description: MAE-ACT U+H - MAE-ACT U plus task-specific action heads, reference configuration

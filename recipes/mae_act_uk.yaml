@@ -1,0 +1,3 @@
+base: [mae_act_u.yaml, _rows/k.yaml]
+name: mae_act_uk
+description: MAE-ACT U+K - MAE-ACT U plus latent disentanglement (symKL + KL-Gaussian), reference configuration
