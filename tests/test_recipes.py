@@ -1,0 +1,102 @@
+"""Every recipe loads; the paper's rows carry the ablation of DESIGN.md; the mini ones build their policy."""
+
+from __future__ import annotations
+
+import pytest
+import yaml
+
+from maeact.config import RECIPES_DIR, load_recipe
+from maeact.losses import build_loss
+from maeact.modules import build_policy
+from maeact.train import format_recipe_list, list_recipes, main_train
+
+BOTH = ["transfer_cube", "insertion"]
+# paper row -> (data.tasks, model.queries, model.heads, loss.latent); DESIGN.md "The ablation space"
+ROWS = {
+    "act_separate_transfer_cube": (["transfer_cube"], "positional", "shared", False),
+    "act_separate_insertion": (["insertion"], "positional", "shared", False),
+    "act_unified": (BOTH, "positional", "shared", False),
+    "ae_act_u": (BOTH, "expert", "shared", False),
+    "ae_act_uk": (BOTH, "expert", "shared", True),
+    "ae_act_uh": (BOTH, "expert", "task", False),
+    "ae_act_ukh": (BOTH, "expert", "task", True),
+    "mae_act_u": (BOTH, "mixture", "shared", False),
+    "mae_act_uk": (BOTH, "mixture", "shared", True),
+    "mae_act_uh": (BOTH, "mixture", "task", False),
+    "mae_act_ukh": (BOTH, "mixture", "task", True),
+}
+NAMES = [name for name, _ in list_recipes()]
+MINI = [name for name in NAMES if name.startswith("mini/")]
+
+
+def ablation(name: str) -> tuple:
+    r = load_recipe(name)
+    return r.data.tasks, r.model.queries, r.model.heads, r.loss.latent
+
+
+def test_every_paper_row_has_a_reference_and_a_mini_recipe():
+    assert set(ROWS) | {f"mini/{row}" for row in ROWS} <= set(NAMES)
+    assert "mini/act_separate_transfer_cube_images" in NAMES
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_recipe_loads_with_its_own_name_and_a_one_line_description(name):
+    recipe = load_recipe(name)
+    assert recipe.name == name  # runs/<name> never collides
+    assert recipe.description and "\n" not in recipe.description
+
+
+@pytest.mark.parametrize("row", sorted(ROWS))
+def test_reference_rows_are_the_paper_configuration(row):
+    r = load_recipe(row)
+    assert ablation(row) == ROWS[row]
+    assert r.model.has_prototype == (r.model.queries != "positional" or r.model.heads == "task")
+    assert (r.model.observation, r.data.cameras, r.data.image_size) == ("images", ["top"], None)
+    m, t = r.model, r.train
+    assert (m.hidden_dim, m.ff_dim, m.nheads, m.enc_layers, m.cvae_layers, m.chunk_size) == (512, 3200, 8, 4, 4, 100)
+    assert (m.latent_dim, m.dropout, r.loss.kl_weight) == (32, 0.1, 10.0)
+    assert (t.steps, t.epochs, t.batch_size, t.lr, t.lr_backbone, t.weight_decay) == (None, 2000, 8, 1e-5, 1e-5, 1e-4)
+    assert not (t.compile or t.amp or t.channels_last)
+
+
+@pytest.mark.parametrize("name", MINI)
+def test_mini_recipes_keep_their_row_and_build(name):
+    r = load_recipe(name)
+    row = name.removeprefix("mini/").removesuffix("_images")
+    assert ablation(name) == ROWS[row]
+    m, t = r.model, r.train
+    assert (m.enc_layers, m.cvae_layers, m.decoder_layers, m.chunk_size) == (2, 2, 1, 100)
+    assert (t.batch_size, t.lr) == (8, 1e-4) and 2000 <= t.steps <= 4000
+    if name.endswith("_images"):
+        assert m.observation == "images" and r.data.image_size == [60, 80]
+    else:
+        assert (m.observation, m.hidden_dim, m.ff_dim) == ("state", 128, 512)
+        assert m.env_state_dim == {1: 7 if r.data.tasks == ["transfer_cube"] else 14, 2: 21}[len(r.data.tasks)]
+    policy = build_policy(m)
+    loss = build_loss(r.loss, policy, num_tasks=len(r.data.tasks))
+    assert ("prototype" in loss.terms) == m.has_prototype
+    assert ("latent" in loss.terms) == r.loss.latent
+
+
+def test_recipes_compose_parts_instead_of_copying_them():
+    """A listed recipe says only which parts it takes (and, for a separate row, its task)."""
+    for path in RECIPES_DIR.rglob("*.yaml"):
+        rel = path.relative_to(RECIPES_DIR)
+        if any(part.startswith("_") for part in rel.parts):
+            continue
+        raw = yaml.safe_load(path.read_text())
+        assert raw.get("base"), rel
+        assert set(raw) <= {"base", "name", "description", "data"}, rel
+        assert set(raw.get("data", {})) <= {"tasks"}, rel
+
+
+def test_list_prints_every_recipe_but_not_the_parts(capsys):
+    assert main_train(None, [], list_recipes=True) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert [line.split()[0] for line in lines] == NAMES
+    assert not any(name.startswith("_") or "/_" in name for name in NAMES)
+    described = dict(list_recipes())
+    for line in lines:
+        name = line.split()[0]
+        assert line.endswith(described[name])
+    assert format_recipe_list().splitlines() == lines

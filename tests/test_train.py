@@ -1,0 +1,184 @@
+"""Training end to end on real scripted episodes: learning, exact resume, clear errors, DDP on gloo."""
+
+from __future__ import annotations
+
+import csv
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+import torch.distributed as dist
+import torch.multiprocessing as mp
+
+from maeact.checkpoint import CheckpointError, read_checkpoint
+from maeact.config import RecipeConfig, RecipeError, load_recipe
+from maeact.train import run_train_cli, train
+from maeact.training import DistContext, RunFolderError, total_steps
+
+REPO = Path(__file__).resolve().parent.parent
+
+# The MAE-ACT U+K+H row (every loss term, the prototype, mixture queries, task heads) at toy size.
+TINY = [
+    "data.tasks=[transfer_cube,insertion]",
+    "model.observation=state",
+    "model.hidden_dim=32",
+    "model.ff_dim=64",
+    "model.enc_layers=1",
+    "model.cvae_layers=1",
+    "model.chunk_size=10",
+    "model.queries=mixture",
+    "model.heads=task",
+    "loss.latent=true",
+    "train.lr=1e-3",
+    "train.lr_backbone=1e-3",
+    "train.device=cpu",
+    "train.num_threads=1",
+    "train.log_every=1",
+    "train.val_batches=2",
+]
+
+
+@pytest.fixture(scope="module")
+def cache_dir(tmp_path_factory) -> Path:
+    return tmp_path_factory.mktemp("cache")
+
+
+def tiny(root: Path, cache: Path, out: Path, *overrides: str) -> RecipeConfig:
+    return load_recipe(None, [*TINY, f"data.root={root}", f"data.cache_dir={cache}", f"out={out}", *overrides])
+
+
+def scalars(out: Path, name: str) -> list[tuple[int, float]]:
+    with open(out / "metrics" / "scalars" / f"{name}.csv") as f:
+        return [(int(step), float(value)) for step, value in csv.reader(f)]
+
+
+def test_loss_goes_down_and_run_folder_is_complete(tiny_dataset_root, cache_dir, tmp_path):
+    out = train(
+        tiny(tiny_dataset_root, cache_dir, tmp_path / "run", "train.steps=50", "train.val_every=25"), progress=False
+    )
+    losses = [v for _, v in scalars(out, "train/total_loss")]
+    assert len(losses) == 50
+    assert sum(losses[-5:]) / 5 < 0.3 * sum(losses[:5]) / 5
+    for name in ("config.yaml", "last.pt", "best.pt"):
+        assert (out / name).is_file()
+    assert load_recipe(out / "config.yaml").model.queries == "mixture"
+    val = scalars(out, "val/total_loss")
+    assert [s for s, _ in val] == [25, 50]
+    last, best = read_checkpoint(out / "last.pt"), read_checkpoint(out / "best.pt")
+    assert last["step"] == 50 and last["best_val_loss"] == pytest.approx(min(v for _, v in val))
+    assert best["step"] == min(val, key=lambda sv: sv[1])[0]
+    assert not list(out.glob(".*.tmp"))  # atomic writes leave nothing behind
+
+
+def test_resume_equals_uninterrupted_run(tiny_dataset_root, cache_dir, tmp_path):
+    common = ("train.val_every=2", "train.ckpt_every=2")
+    whole = train(tiny(tiny_dataset_root, cache_dir, tmp_path / "whole", "train.steps=6", *common), progress=False)
+    split = tmp_path / "split"
+    train(tiny(tiny_dataset_root, cache_dir, split, "train.steps=3", *common), progress=False)
+    train(tiny(tiny_dataset_root, cache_dir, split, "train.steps=6", "resume=true", *common), progress=False)
+    a, b = read_checkpoint(whole / "last.pt"), read_checkpoint(split / "last.pt")
+    assert a["step"] == b["step"] == 6
+    assert a["model"].keys() == b["model"].keys()
+    for key in a["model"]:
+        assert torch.equal(a["model"][key], b["model"][key]), key
+    for sa, sb in zip(a["optimizer"]["state"].values(), b["optimizer"]["state"].values(), strict=True):
+        assert all(torch.equal(sa[k], sb[k]) for k in sa)
+    assert a["best_val_loss"] == b["best_val_loss"]
+    assert scalars(whole, "train/total_loss") == scalars(split, "train/total_loss")
+
+
+def test_steps_from_epochs_are_acts_count():
+    cfg = load_recipe("act_separate_transfer_cube").train
+    assert total_steps(cfg, num_train_episodes=40, num_tasks=1) == 10_000  # REFERENCE.md: ~10k steps
+    assert total_steps(cfg, num_train_episodes=80, num_tasks=2) == 10_000  # same samples per episode
+    assert total_steps(cfg, num_train_episodes=40, num_tasks=1, world_size=2) == 5_000
+
+
+def test_bad_recipe_key_is_one_line(tmp_path):
+    with pytest.raises(RecipeError, match=r"^unknown recipe key 'train\.lrr' .*did you mean 'train\.lr'\?$"):
+        run_train_cli(["recipe=mini/act_separate_transfer_cube", "train.lrr=1e-4", f"out={tmp_path}"])
+
+
+def test_missing_dataset_folder_is_one_line(tmp_path):
+    recipe = tiny(tmp_path / "nowhere", tmp_path / "cache", tmp_path / "run", "train.steps=2")
+    with pytest.raises(FileNotFoundError) as err:
+        train(recipe, progress=False)
+    message = str(err.value)
+    assert "\n" not in message
+    assert f"dataset folder {tmp_path / 'nowhere' / 'sim_transfer_cube_scripted'}" in message
+    assert "maeact collect --task transfer_cube" in message
+
+
+def test_resume_with_another_architecture_is_one_line(tiny_dataset_root, cache_dir, tmp_path):
+    out = tmp_path / "run"
+    train(tiny(tiny_dataset_root, cache_dir, out, "train.steps=1"), progress=False)
+    with pytest.raises(CheckpointError) as err:
+        train(tiny(tiny_dataset_root, cache_dir, out, "train.steps=2", "resume=true", "model.hidden_dim=64"))
+    message = str(err.value)
+    assert "\n" not in message
+    assert message.startswith(f"checkpoint {out / 'last.pt'} holds another architecture: ")
+    assert "has shape [32, 21] in the checkpoint but [64, 21] in the model" in message
+    assert "model.hidden_dim 32 (checkpoint) vs 64 (recipe)" in message
+    assert message.endswith("resume with the recipe of that run, or pick a new out= folder")
+    with pytest.raises(RunFolderError, match=r"already holds last\.pt; continue it with resume=true"):
+        train(tiny(tiny_dataset_root, cache_dir, out, "train.steps=2"))
+
+
+def test_image_policy_with_amp_and_channels_last(tiny_dataset_root, cache_dir, tmp_path):
+    recipe = tiny(
+        tiny_dataset_root,
+        cache_dir,
+        tmp_path / "run",
+        "data.tasks=[transfer_cube]",
+        "model.observation=images",
+        "model.queries=positional",
+        "model.heads=shared",
+        "loss.latent=false",
+        "train.steps=2",
+        "train.amp=true",
+        "train.channels_last=true",
+    )
+    out = train(recipe, progress=False)
+    assert all(torch.isfinite(torch.tensor(v)) for _, v in scalars(out, "train/total_loss"))
+    assert "module.0.module.body.conv1.weight" in read_checkpoint(out / "last.pt")["model"]
+
+
+def test_ddp_two_gloo_processes(tiny_dataset_root, cache_dir, tmp_path):
+    out = tmp_path / "ddp"
+    args = [f"recipe={REPO / 'recipes' / 'mini' / 'mae_act_ukh.yaml'}", *TINY, f"data.root={tiny_dataset_root}"]
+    args += [f"data.cache_dir={cache_dir}", f"out={out}", "train.steps=4", "train.val_every=2", "train.ckpt_every=2"]
+    torchrun = [sys.executable, "-m", "torch.distributed.run", "--standalone", "--nproc_per_node", "2"]
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    done = subprocess.run([*torchrun, "-m", "maeact.train", *args], capture_output=True, text=True, env=env, timeout=90)
+    assert done.returncode == 0, done.stderr[-3000:]
+    assert f"run folder: {out}" in done.stdout
+    ckpt = read_checkpoint(out / "last.pt")
+    assert ckpt["step"] == 4 and len(ckpt["rng"]) == 2
+    assert not torch.equal(ckpt["rng"][0]["sampler"], ckpt["rng"][1]["sampler"])  # one data stream per rank
+    assert [s for s, _ in scalars(out, "train/total_loss")] == [1, 2, 3, 4]  # rank 0 alone logs
+
+
+def _average_worker(rank: int, port: int, queue) -> None:
+    os.environ.update(MASTER_ADDR="127.0.0.1", MASTER_PORT=str(port))
+    dist.init_process_group("gloo", rank=rank, world_size=2)
+    try:
+        params = [torch.nn.Parameter(torch.zeros(3)) for _ in range(3)]
+        params[0].grad = torch.full((3,), float(rank + 1))  # both ranks: (1 + 2) / 2
+        params[1].grad = torch.ones(3) * 4 if rank == 0 else None  # one rank: (4 + 0) / 2
+        DistContext(rank=rank, world_size=2).average_gradients(params)  # params[2]: no rank -> stays None
+        queue.put((rank, [None if p.grad is None else p.grad.tolist() for p in params]))
+    finally:
+        dist.destroy_process_group()
+
+
+def test_gradient_mean_over_ranks_keeps_unused_parameters_gradient_free():
+    ctx = mp.get_context("spawn")
+    queue = ctx.Queue()
+    port = 29500 + os.getpid() % 1000
+    mp.start_processes(_average_worker, args=(port, queue), nprocs=2, start_method="spawn")
+    results = dict(queue.get(timeout=30) for _ in range(2))
+    for grads in results.values():
+        assert grads == [[1.5] * 3, [2.0] * 3, None]
