@@ -17,6 +17,7 @@ from maeact.checkpoint import CheckpointError, read_checkpoint
 from maeact.config import RecipeConfig, RecipeError, load_recipe
 from maeact.train import run_train_cli, train
 from maeact.training import DistContext, RunFolderError, total_steps
+from maeact.training.hooks import truncate_scalars
 
 REPO = Path(__file__).resolve().parent.parent
 
@@ -88,6 +89,13 @@ def test_resume_equals_uninterrupted_run(tiny_dataset_root, cache_dir, tmp_path)
         assert all(torch.equal(sa[k], sb[k]) for k in sa)
     assert a["best_val_loss"] == b["best_val_loss"]
     assert scalars(whole, "train/total_loss") == scalars(split, "train/total_loss")
+
+
+def test_resume_drops_rows_logged_after_the_checkpoint(tmp_path):
+    (tmp_path / "train").mkdir()
+    (tmp_path / "train" / "loss.csv").write_text("1,3.0\n2,2.0\n3,1.5\n")
+    truncate_scalars(tmp_path, step=2)  # last.pt was at step 2 when the run stopped at 3
+    assert (tmp_path / "train" / "loss.csv").read_text() == "1,3.0\n2,2.0\n"
 
 
 def test_steps_from_epochs_are_acts_count():

@@ -18,3 +18,6 @@ train:
   val_every: 250
   ckpt_every: 250
   val_batches: 4
+  # One thread: at this size the second OpenMP thread gains little on a quiet 2-core CPU and, when the other
+  # core is busy, spin-waits it into a 5-7x slowdown (bench/train.py). train.num_threads=null restores torch's.
+  num_threads: 1

@@ -1,0 +1,151 @@
+"""Training throughput: samples/s and the share of each step spent waiting for data, through the real trainer.
+
+    .venv/bin/python bench/train.py                          # mini configs, then the reference config once
+    .venv/bin/python bench/train.py --skip-reference         # mini configs only (about a minute)
+    .venv/bin/python bench/train.py --data-root /data/aloha  # episodes in <root>/sim_<task>_scripted
+
+Each case loads a recipe, assembles the same run ``maeact train`` would (dataset feed, policy, loss, AdamW,
+stepper), and times the optimiser steps one by one: ``data`` is drawing, normalising and moving a batch (the
+feed), ``step`` is forward + backward + AdamW. Nothing is written to the data folder: the dataset cache goes to
+a temporary folder (``--cache-dir`` to keep it) and only the first ``--episodes`` episodes per task are cached.
+The reference config (one 480x640 camera, ResNet18 + D 512, batch 8) takes ~8 s a step on a 2-core CPU, so it
+runs ``--reference-steps`` steps (default 3) after one warm-up step; on a shared CPU compare ``--threads 1``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import statistics
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import torch
+
+import maeact  # noqa: F401  (before tensordict/dm_control: preloads triton ahead of EGL)
+from maeact.config import load_recipe
+from maeact.data.dataset import task_folder
+from maeact.training import assemble
+
+
+@dataclass
+class Case:
+    name: str
+    recipe: str
+    steps: int
+    overrides: tuple[str, ...] = ()
+
+
+MINI = (
+    Case("mini state, 1 task", "mini/act_separate_transfer_cube", 30),
+    Case("mini state, 2 tasks (MAE U+K+H)", "mini/mae_act_ukh", 30),
+    Case("mini images 60x80, 1 task", "mini/act_separate_transfer_cube_images", 10),
+)
+REFERENCE = Case("reference ACT, 480x640", "act_separate_transfer_cube", 3)
+
+
+@dataclass
+class Timing:
+    case: Case
+    samples_per_step: int
+    data_s: list[float]
+    step_s: list[float]
+    device: str
+    threads: int
+
+    def row(self) -> str:
+        data, step = statistics.median(self.data_s), statistics.median(self.step_s)
+        total = data + step
+        return (
+            f"{self.case.name:<34} {self.device:<6} {self.threads:>3} {len(self.step_s):>5} {self.samples_per_step:>7} "
+            f"{1000 * total:>9.1f} {self.samples_per_step / total:>10.1f} {1000 * data:>8.2f} {data / total:>7.1%}"
+        )
+
+
+HEADER = (
+    f"{'case':<34} {'device':<6} {'thr':>3} {'steps':>5} {'samples':>7} {'step ms':>9} {'samples/s':>10} "
+    f"{'data ms':>8} {'data':>7}"
+)
+
+
+def missing_data(root: Path, tasks: list[str]) -> list[str]:
+    return [t for t in tasks if not task_folder(root, t).is_dir()]
+
+
+def run_case(case: Case, args: argparse.Namespace, cache: Path) -> Timing | None:
+    overrides = [
+        f"data.root={args.data_root}",
+        f"data.cache_dir={cache}",
+        f"data.max_episodes={args.episodes}",
+        f"out={cache / 'runs' / case.recipe}",
+        f"train.steps={case.steps + args.warmup}",
+        f"train.device={args.device}",
+        "train.val_batches=0",
+        *case.overrides,
+    ]
+    if args.threads:
+        overrides.append(f"train.num_threads={args.threads}")
+    recipe = load_recipe(case.recipe, overrides)
+    absent = missing_data(Path(args.data_root), recipe.data.tasks)
+    if absent:
+        fixes = "; ".join(f"maeact collect --task {t} --out {task_folder(args.data_root, t)}" for t in absent)
+        print(f"{case.name}: no dataset for {absent} under {args.data_root}, skipped (collect it: {fixes})")
+        return None
+    run = assemble(recipe, progress=False)
+    try:
+        stepper, trainer, feed = run.trainer.optimization_stepper, run.trainer, run.feed
+        batches = iter(feed)
+        data_s, step_s = [], []
+        for i in range(case.steps + args.warmup):
+            wait0 = feed.wait_s
+            batch = next(batches)
+            start = time.perf_counter()
+            stepper.step(trainer, batch)
+            if feed.device.type == "cuda":
+                torch.cuda.synchronize(feed.device)
+            if i >= args.warmup:
+                data_s.append(feed.wait_s - wait0)
+                step_s.append(time.perf_counter() - start)
+        return Timing(case, feed.frames_per_batch, data_s, step_s, str(feed.device), torch.get_num_threads())
+    finally:
+        run.close()
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--data-root", type=Path, default=Path("data"), help="folder of sim_<task>_scripted")
+    parser.add_argument("--cache-dir", type=Path, default=None, help="keep the dataset cache here (default: temp)")
+    parser.add_argument("--episodes", type=int, default=2, help="episodes per task to cache (default 2)")
+    parser.add_argument("--device", default="auto")
+    parser.add_argument("--threads", type=int, default=None, help="torch CPU threads (default: the recipe's)")
+    parser.add_argument("--warmup", type=int, default=1)
+    parser.add_argument("--reference-steps", type=int, default=REFERENCE.steps)
+    parser.add_argument("--skip-reference", action="store_true")
+    parser.add_argument("--skip-mini", action="store_true")
+    args = parser.parse_args()
+
+    cases = [] if args.skip_mini else list(MINI)
+    if not args.skip_reference:
+        cases.append(Case(REFERENCE.name, REFERENCE.recipe, args.reference_steps))
+    cache = args.cache_dir or Path(tempfile.mkdtemp(prefix="maeact-bench-"))
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    print(f"torch {torch.__version__}, {os.cpu_count()} CPUs, load average {load:.2f}, data {args.data_root}")
+    print("median per step over the timed steps; data = drawing + normalising + moving a batch; step = fwd+bwd+AdamW")
+    rows = []
+    try:
+        for case in cases:
+            timing = run_case(case, args, cache)
+            if timing is not None:
+                rows.append(timing.row())
+    finally:
+        if args.cache_dir is None:
+            shutil.rmtree(cache, ignore_errors=True)
+    print(HEADER)
+    print("\n".join(rows))
+
+
+if __name__ == "__main__":
+    main()
