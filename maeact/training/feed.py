@@ -62,12 +62,13 @@ class DatasetFeed:
         batches = self.dataset.batches("train", self.batch_size, generator=self.generator)
         while self.step < self.steps:
             start = time.perf_counter()
-            batch = self._place(next(batches))
+            batch = self.place(next(batches))
             self.wait_s += time.perf_counter() - start
             self.step += 1
             yield batch
 
-    def _place(self, batch: TensorDictBase) -> TensorDictBase:
+    def place(self, batch: TensorDictBase) -> TensorDictBase:
+        """Move a batch where the model is, in the model's image memory format."""
         batch = batch.to(self.device, non_blocking=self.device.type == "cuda")
         if self.channels_last and ("observation", "images") in batch.keys(True):
             images = batch["observation", "images"]

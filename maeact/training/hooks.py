@@ -197,7 +197,7 @@ class Validate(_Hook):
             self.loss.eval()
             try:
                 for _ in range(self.batches):
-                    batch = self.feed._place(next(batches))
+                    batch = self.feed.place(next(batches))
                     with torch.autocast(self.feed.device.type, dtype=torch.bfloat16, enabled=self.amp):
                         out = self.loss(batch)
                     for key, value in out.items():

@@ -210,7 +210,7 @@ def assemble(recipe: RecipeConfig, *, dist: DistContext | None = None, progress:
         auto_log_optim_steps=False,  # LogMetrics logs against optimiser steps
     )
     trainer.collected_frames = state.step * feed.frames_per_batch
-    trainer._optim_count = state.step
+    trainer._optim_count = state.step  # the Trainer has no public setter for its counters
 
     extra: dict = {}
     loggers = _make_loggers(recipe, out, dist, payload, state.step, extra) if dist.is_main else []
