@@ -201,10 +201,12 @@ def _run_quickstart(args: argparse.Namespace) -> None:
         )  # fmt: skip
         print(f"  {task}: {report.summary()}")
     print(f"[2/3] training {QUICKSTART_RECIPE} for {args.steps} steps")
+    run_dir = args.out / "train"
+    resume = (run_dir / "last.pt").is_file()  # a second quickstart continues (or finds finished) the first
     recipe = load_recipe(
         QUICKSTART_RECIPE,
-        [f"data.root={data_root}", f"out={args.out / 'train'}", f"train.steps={args.steps}", "train.val_every=100",
-         "train.ckpt_every=100"],
+        [f"data.root={data_root}", f"out={run_dir}", f"train.steps={args.steps}", "train.val_every=100",
+         "train.ckpt_every=100", f"resume={str(resume).lower()}"],
     )  # fmt: skip
     run = train(recipe)
     print(f"  run folder: {run} (config.yaml, metrics, best.pt, last.pt)")
