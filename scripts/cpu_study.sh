@@ -26,7 +26,7 @@ for row in "${ROWS[@]}"; do
     --record 1 --out "$run/eval"
   t2=$(date +%s)
   cp "$run/eval/eval.json" "$run/eval/table.md" "$run/config.yaml" "$dest/"
-  find "$run" -maxdepth 3 -name "*.csv" -exec cp {} "$dest/" \;
+  rm -rf "$dest/metrics"; cp -r "$run/metrics/scalars" "$dest/metrics"  # training + validation curves (CSV)
   printf 'row %s\ntrain_s %d\neval_s %d\ncommand maeact train recipe=mini/%s out=%s train.num_threads=1; maeact eval --ckpt %s/best.pt --episodes 25 --seeds 2 --temporal-ensemble both\n' \
     "$row" $((t1 - t0)) $((t2 - t1)) "$row" "$run" "$run" > "$dest/timing.txt"
   echo "$row: train $((t1 - t0)) s, eval $((t2 - t1)) s"
