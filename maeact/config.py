@@ -77,6 +77,12 @@ class TrainConfig:
     ckpt_every: int = 200
     """``last.pt`` every N steps (resume point)."""
     val_batches: int = 4
+    eval_every: int = 0
+    """Evaluation rollouts every N steps (0: off): ``eval_episodes`` episodes per task with temporal ensemble,
+    success rates logged as ``eval/success_<task>`` (rank 0; the other ranks wait)."""
+    eval_episodes: int = 2
+    eval_max_steps: int | None = None
+    """Episode length of those rollouts (null: the task's 400 steps)."""
     compile: bool = False
     """torch.compile the policy."""
     amp: bool = False

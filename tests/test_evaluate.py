@@ -79,3 +79,19 @@ def test_eval_errors(untrained_ckpt, tmp_path):
         evaluate(untrained_ckpt, tasks=["stack"], progress=False)
     with pytest.raises(ValueError, match="on\\|off\\|both"):
         evaluate(untrained_ckpt, temporal_ensemble="sometimes", progress=False)
+
+
+def test_trainer_evaluates_rollouts_every_n_steps(tiny_dataset_root, tmp_path):
+    from maeact.training import train
+
+    recipe = load_recipe(None, [f"data.root={tiny_dataset_root}", f"data.cache_dir={tmp_path / 'cache'}",
+                                "data.tasks=[transfer_cube,insertion]", "model.observation=state",
+                                "model.queries=mixture", "model.heads=task", *TINY_MODEL, "train.steps=4",
+                                "train.eval_every=2", "train.eval_episodes=1", "train.eval_max_steps=6",
+                                "train.val_every=2", "train.device=cpu", f"out={tmp_path / 'run'}"])  # fmt: skip
+    run = train(recipe, progress=False)
+    for step in (2, 4):
+        report = json.loads((run / "eval" / f"step_{step}" / "eval.json").read_text())
+        assert set(report["summary"]) == {"transfer_cube", "insertion"}
+    curve = (run / "metrics" / "scalars" / "eval" / "success_insertion.csv").read_text().splitlines()
+    assert [line.split(",")[0] for line in curve] == ["2", "4"]

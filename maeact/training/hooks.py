@@ -208,6 +208,56 @@ class Validate(_Hook):
         return {k: float(v) / self.batches for k, v in sums.items()}
 
 
+class EvaluateRollouts(_Hook):
+    """Policy rollouts in the sim every ``every`` steps: the success rate per task, logged as ``eval/success_*``.
+
+    Runs on the main process only, on a snapshot checkpoint (``eval/step_<n>/snapshot.pt`` next to its
+    ``eval.json``), inside ``torch.random.fork_rng`` so the training run's random streams are untouched.
+    """
+
+    stage = "post_steps"
+
+    def __init__(
+        self,
+        state: RunState,
+        every: int,
+        snapshot: Callable[[Path], Path],
+        out: Path,
+        *,
+        episodes: int,
+        max_steps: int | None,
+        loggers: Sequence[Logger],
+    ) -> None:
+        self.state = state
+        self.every = every
+        self.snapshot = snapshot
+        self.out = out
+        self.episodes = episodes
+        self.max_steps = max_steps
+        self.loggers = list(loggers)
+
+    def __call__(self) -> None:
+        if self.every <= 0 or not self.state.due(self.every):
+            return
+        from maeact.evaluate import evaluate
+
+        folder = self.out / "eval" / f"step_{self.state.step}"
+        with torch.random.fork_rng(devices=[]):
+            ckpt = self.snapshot(folder / "snapshot.pt")
+            report = evaluate(
+                ckpt,
+                episodes=self.episodes,
+                seeds=1,
+                temporal_ensemble="on",
+                max_steps=self.max_steps,
+                out=folder,
+                progress=False,
+            )
+        metrics = {f"eval/success_{task}": s["te"]["success"]["mean"] for task, s in report["summary"].items()}
+        log_scalars(self.loggers, metrics, self.state.step)
+        log.info("step %d/%d: rollout success %s", self.state.step, self.state.steps, metrics)
+
+
 class SaveCheckpoints(_Hook):
     """``last.pt`` every ``every`` steps and at the end (the resume point); ``save`` is a collective under DDP."""
 

@@ -38,6 +38,7 @@ from maeact.modules import build_policy
 from maeact.training.dist import DistContext
 from maeact.training.feed import DatasetFeed
 from maeact.training.hooks import (
+    EvaluateRollouts,
     LogMetrics,
     ProgressBar,
     RunState,
@@ -237,6 +238,16 @@ def assemble(recipe: RecipeConfig, *, dist: DistContext | None = None, progress:
         on_best=lambda: writer("best.pt"),
     ).register(trainer)
     SaveCheckpoints(state, cfg.ckpt_every, writer).register(trainer)
+    if dist.is_main and cfg.eval_every > 0:
+        EvaluateRollouts(
+            state,
+            cfg.eval_every,
+            lambda path: save_checkpoint(path, recipe=recipe, policy=policy, stats=stats, step=state.step),
+            out,
+            episodes=cfg.eval_episodes,
+            max_steps=cfg.eval_max_steps,
+            loggers=loggers,
+        ).register(trainer)
 
     if payload is not None:
         rngs = payload["rng"]
