@@ -4,7 +4,8 @@
 #   bash scripts/cpu_study.sh [row ...]          # default: the four core rows
 #
 # Each row: `maeact train recipe=mini/<row>` (resumable: rerun after an interruption continues from last.pt),
-# then `maeact eval` on 25 episodes x 2 seeds per task (50 per task), with and without temporal ensemble.
+# then `maeact eval` of best.pt (lowest validation loss, the reference's choice) and of last.pt on 25 episodes x
+# 2 seeds per task (50 per task), with and without temporal ensemble.
 # Wall times go to results/cpu-study/<row>/timing.txt; eval.json, table.md, config.yaml and the metrics CSV
 # are copied into results/cpu-study/<row>/ (no checkpoints in git).
 set -euo pipefail
@@ -25,7 +26,11 @@ for row in "${ROWS[@]}"; do
   $BIN/maeact eval --ckpt "$run/best.pt" --episodes 25 --seeds 2 --temporal-ensemble both --workers 1 \
     --record 1 --out "$run/eval"
   t2=$(date +%s)
+  # The last checkpoint too: at this scale the lowest-validation-loss checkpoint is a poor selector (README).
+  $BIN/maeact eval --ckpt "$run/last.pt" --episodes 25 --seeds 2 --temporal-ensemble both --workers 1 \
+    --out "$run/eval_last"
   cp "$run/eval/eval.json" "$run/eval/table.md" "$run/config.yaml" "$dest/"
+  mkdir -p "$dest/last"; cp "$run/eval_last/eval.json" "$run/eval_last/table.md" "$dest/last/"
   rm -rf "$dest/metrics"; cp -r "$run/metrics/scalars" "$dest/metrics"  # training + validation curves (CSV)
   printf 'row %s\ntrain_s %d\neval_s %d\ncommand maeact train recipe=mini/%s out=%s train.num_threads=1; maeact eval --ckpt %s/best.pt --episodes 25 --seeds 2 --temporal-ensemble both\n' \
     "$row" $((t1 - t0)) $((t2 - t1)) "$row" "$run" "$run" > "$dest/timing.txt"
