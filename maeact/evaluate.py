@@ -248,9 +248,14 @@ def evaluate(
                 results.append(r)
                 bar.update(1)
     else:
-        for job in jobs:
-            results.append(run_episode(job))
-            bar.update(1)
+        threads = torch.get_num_threads()
+        _worker_init()  # as in a worker: one thread (a batch-1 policy gains nothing from more, and spin-waits)
+        try:
+            for job in jobs:
+                results.append(run_episode(job))
+                bar.update(1)
+        finally:
+            torch.set_num_threads(threads)
     bar.close()
     report = _report(ckpt, recipe, tasks, modes, seed_list, episodes, results, max_steps)
     out.mkdir(parents=True, exist_ok=True)
