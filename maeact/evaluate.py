@@ -85,11 +85,15 @@ def _worker_init() -> None:
 
 
 def _policy(ckpt: str):
-    if ckpt not in _LOADED:
+    """The checkpoint's policy, loaded once per process; only the latest checkpoint is kept (the trainer's
+    periodic evaluations load a new snapshot each time)."""
+    key = f"{ckpt}:{Path(ckpt).stat().st_mtime_ns}"
+    if key not in _LOADED:
         from maeact.checkpoint import load_policy
 
-        _LOADED[ckpt] = load_policy(ckpt, "cpu")
-    return _LOADED[ckpt]
+        _LOADED.clear()
+        _LOADED[key] = load_policy(ckpt, "cpu")
+    return _LOADED[key]
 
 
 def _env(task: str, cameras: tuple[str, ...], size, shadows: bool, max_steps):

@@ -11,6 +11,7 @@ number of workers:
 
 from __future__ import annotations
 
+import json
 import logging
 import multiprocessing as mp
 from collections.abc import Iterable, Iterator, Sequence
@@ -120,7 +121,7 @@ def _record(job: tuple[CollectSettings, int, int, Path]) -> int:
     return index
 
 
-def _map(fn, jobs: Sequence, workers: int, pool) -> Iterator:
+def _map(fn, jobs: Sequence, pool) -> Iterator:
     if pool is None:
         return map(fn, jobs)
     return pool.imap(fn, jobs)
@@ -145,8 +146,6 @@ def _load_meta(out: Path, settings: CollectSettings) -> list[Attempt]:
     meta_path = out / META_FILE
     if not meta_path.is_file():
         return []
-    import json
-
     try:
         meta = json.loads(meta_path.read_text())
     except json.JSONDecodeError:
@@ -223,7 +222,7 @@ def collect(
             missing = episodes - len(_select(attempts, episodes, keep_failed))
             batch = min(cap - len(attempts), max(missing, workers))
             jobs = [(settings, seed + len(attempts) + i) for i in range(batch)]
-            for attempt in _map(_screen, jobs, workers, pool):
+            for attempt in _map(_screen, jobs, pool):
                 attempts.append(attempt)
                 if keep_failed or attempt.success:
                     bar.update(1)
@@ -240,7 +239,7 @@ def collect(
         ]
         skipped = len(kept) - len(todo)
         bar = tqdm(total=len(kept), initial=skipped, desc=f"record {task}", unit="ep", disable=not progress)
-        for _ in _map(_record, todo, workers, pool):
+        for _ in _map(_record, todo, pool):
             bar.update(1)
         bar.close()
     finally:

@@ -130,14 +130,11 @@ class Sim:
     @property
     def joint_low(self) -> np.ndarray:
         """Lower bound of the 14-D joint action (raw units; grippers normalised)."""
-        return self._joint_bounds()[0]
+        return joint_action_bounds(self.physics)[0]
 
     @property
     def joint_high(self) -> np.ndarray:
-        return self._joint_bounds()[1]
-
-    def _joint_bounds(self) -> tuple[np.ndarray, np.ndarray]:
-        return joint_action_bounds(self.physics)
+        return joint_action_bounds(self.physics)[1]
 
 
 def joint_action_bounds(physics) -> tuple[np.ndarray, np.ndarray]:
