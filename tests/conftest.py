@@ -12,6 +12,13 @@ from maeact.data.collect import collect
 # One thread: on 2 shared cores, two torch threads make small ops 15-70x slower whenever another job holds a core.
 torch.set_num_threads(1)
 
+TINY_MODEL = ["model.hidden_dim=32", "model.ff_dim=64", "model.enc_layers=1", "model.cvae_layers=1",
+              "model.chunk_size=10"]  # fmt: skip
+"""Overrides of a toy-size model (D 32, one layer each, C 10)."""
+TINY_MAE_ACT = ["data.tasks=[transfer_cube,insertion]", "model.observation=state", *TINY_MODEL,
+                "model.queries=mixture", "model.heads=task"]  # fmt: skip
+"""The MAE-ACT row (prototype, mixture queries, task heads) at toy size, state-only."""
+
 TINY = {"image_size": (24, 32), "shadows": False, "progress": False}
 
 

@@ -23,17 +23,9 @@ from maeact.config import RecipeConfig, load_recipe
 from maeact.data.normalize import NormStats
 from maeact.modules import build_policy
 
-TINY = [
-    "data.tasks=[transfer_cube,insertion]",
-    "model.observation=state",
-    "model.hidden_dim=32",
-    "model.ff_dim=64",
-    "model.enc_layers=1",
-    "model.cvae_layers=1",
-    "model.chunk_size=10",
-    "model.queries=mixture",
-    "model.heads=task",
-]
+from .conftest import TINY_MAE_ACT
+
+TINY = TINY_MAE_ACT
 
 
 def tiny(*overrides: str) -> RecipeConfig:

@@ -14,8 +14,7 @@ from maeact.evaluate import EVAL_SEED_BASE, evaluate, results_table
 from maeact.modules import build_policy
 from maeact.rerun_log import Recording
 
-TINY_MODEL = ["model.hidden_dim=32", "model.ff_dim=64", "model.enc_layers=1", "model.cvae_layers=1",
-              "model.chunk_size=10"]  # fmt: skip
+from .conftest import TINY_MODEL
 
 
 @pytest.fixture(scope="module")

@@ -19,19 +19,13 @@ from maeact.train import run_train_cli, train
 from maeact.training import DistContext, RunFolderError, total_steps
 from maeact.training.hooks import truncate_scalars
 
+from .conftest import TINY_MAE_ACT
+
 REPO = Path(__file__).resolve().parent.parent
 
 # The MAE-ACT U+K+H row (every loss term, the prototype, mixture queries, task heads) at toy size.
 TINY = [
-    "data.tasks=[transfer_cube,insertion]",
-    "model.observation=state",
-    "model.hidden_dim=32",
-    "model.ff_dim=64",
-    "model.enc_layers=1",
-    "model.cvae_layers=1",
-    "model.chunk_size=10",
-    "model.queries=mixture",
-    "model.heads=task",
+    *TINY_MAE_ACT,
     "loss.latent=true",
     "train.lr=1e-3",
     "train.lr_backbone=1e-3",

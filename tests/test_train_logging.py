@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from maeact.config import load_recipe
 
-from .test_evaluate import TINY_MODEL
+from .conftest import TINY_MODEL
 
 
 def test_wandb_offline_logging(tiny_dataset_root, tmp_path):
