@@ -1,0 +1,76 @@
+name: mini/mae_act_uh
+description: MAE-ACT U+H - MAE-ACT U plus task-specific action heads - CPU mini (state-only,
+  D 128, 4000 steps)
+base: []
+out: runs/cpu-study/mae_act_uh
+logger: csv
+resume: false
+data:
+  tasks:
+  - transfer_cube
+  - insertion
+  root: data
+  cameras:
+  - top
+  image_size: null
+  max_episodes: null
+  val_fraction: 0.2
+  seed: 0
+  normalization: pooled
+  cache_dir: null
+model:
+  observation: state
+  cameras:
+  - top
+  hidden_dim: 128
+  ff_dim: 512
+  nheads: 8
+  enc_layers: 2
+  cvae_layers: 2
+  decoder_layers: 1
+  chunk_size: 100
+  latent_dim: 32
+  dropout: 0.1
+  qpos_dim: 14
+  action_dim: 14
+  env_state_dim: 21
+  num_tasks: 2
+  queries: mixture
+  heads: task
+  selection: prototype
+  backbone:
+    name: resnet18
+    weights: null
+loss:
+  recon: true
+  recon_weight: 1.0
+  kl: true
+  kl_weight: 10.0
+  latent: false
+  latent_weight: 1.0
+  symkl_weight: 1.0
+  symkl_max: 10.0
+  prototype: null
+  prototype_weight: 1.0
+  extra: []
+train:
+  steps: 4000
+  epochs: 2000
+  batch_size: 8
+  lr: 0.0001
+  lr_backbone: 0.0001
+  weight_decay: 0.0001
+  grad_clip: null
+  seed: 0
+  device: auto
+  log_every: 50
+  val_every: 250
+  ckpt_every: 250
+  val_batches: 4
+  eval_every: 0
+  eval_episodes: 2
+  eval_max_steps: null
+  compile: false
+  amp: false
+  channels_last: false
+  num_threads: 1
