@@ -188,3 +188,10 @@ def test_script(tmp_path):
     assert bad.returncode == 1
     assert bad.stderr.strip().splitlines() == [f"error: {tmp_path / 'nope.json'} does not exist; "
                                                "run `maeact eval --ckpt <run>/best.pt` to write it"]  # fmt: skip
+
+
+def test_row_key_accepts_a_checkpoint_label():
+    from viz.results import row_key
+
+    assert row_key("mini/mae_act_u@last") == "mae_act_u"
+    assert row_key("mini/mae_act_ukh@last") == "mae_act_ukh"

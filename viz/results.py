@@ -89,12 +89,12 @@ def row_key(name: str) -> str | None:
     """The paper row a recipe name belongs to: the longest row name the base name starts with (``_`` bounded).
 
     The base name is the part after the last ``/`` with a ``mini_`` prefix dropped, so ``mini/mae_act_ukh``,
-    ``mini_mae_act_ukh`` and ``mae_act_ukh_seed1`` are ``mae_act_ukh``; ``act_separate_insertion`` is
-    ``act_separate``.
+    ``mini_mae_act_ukh``, ``mae_act_ukh_seed1`` and ``mae_act_ukh@last`` are ``mae_act_ukh``;
+    ``act_separate_insertion`` is ``act_separate``.
     """
     base = name.rsplit("/", 1)[-1]
     base = base.removeprefix("mini_")
-    hits = [k for k in PAPER if base == k or base.startswith(k + "_")]
+    hits = [k for k in PAPER if base == k or base.startswith((k + "_", k + "@"))]
     return max(hits, key=len) if hits else None
 
 
