@@ -10,12 +10,11 @@ label.
 from __future__ import annotations
 
 import torch
-import torch.nn.functional as F
 from tensordict import TensorDict, TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 
 from maeact.config import RecipeConfig
-from maeact.data.dataset import object_slots
+from maeact.data.dataset import object_slots, resize_images
 from maeact.data.normalize import NormStats
 from maeact.modules.executors import ChunkExecutor, TemporalEnsemble
 
@@ -54,12 +53,10 @@ class DeployedPolicy:
         self.cameras = list(recipe.model.cameras)
         self.image_size = tuple(recipe.data.image_size) if recipe.data.image_size else None
         tasks = list(recipe.data.tasks)
-        self._slots, _ = object_slots(tasks)
-        self._slot = self._slots[tasks.index(env_task)] if env_task in tasks else None
-        self._state_dim = sum(s.stop - s.start for s in self._slots)
-        self._env_owned = torch.zeros(self._state_dim)
-        if self._slot is not None:
-            self._env_owned[self._slot] = 1.0
+        slots, owned = object_slots(tasks)
+        self._task = tasks.index(env_task) if env_task in tasks else None
+        self._slot = slots[self._task] if self._task is not None else None
+        self._state_dim = owned.shape[1]
         self.device = next(policy.parameters()).device
 
     def reset(self) -> None:
@@ -76,15 +73,13 @@ class DeployedPolicy:
                 raise ValueError("a state-only policy can only run tasks it was trained on")
             state = torch.zeros(self._state_dim)
             state[self._slot] = obs["env_state"].float()
-            mean, std = self.stats.env_state_mean, self.stats.env_state_std
-            out["env_state"] = (state - mean) / std * self._env_owned
+            out["env_state"] = self.stats.normalize_env_state(state, torch.tensor(self._task))
         return TensorDict({"observation": out}, batch_size=[]).unsqueeze(0).to(self.device)
 
     def _image(self, frame: torch.Tensor) -> torch.Tensor:
         if self.image_size is None or tuple(frame.shape[-2:]) == self.image_size:
             return frame
-        resized = F.interpolate(frame[None].float(), size=self.image_size, mode="area")
-        return resized.round().clamp(0, 255).to(torch.uint8)[0]
+        return resize_images(frame[None], self.image_size)[0]
 
     @torch.no_grad()
     def act(self, env_td: TensorDictBase, *, first: bool) -> torch.Tensor:

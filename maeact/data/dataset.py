@@ -98,16 +98,17 @@ def action_chunks(action: torch.Tensor, chunk: int) -> tuple[torch.Tensor, torch
     return padded[idx], idx >= t
 
 
+def resize_images(x: torch.Tensor, size: tuple[int, int]) -> torch.Tensor:
+    """(N, 3, H, W) uint8 -> (N, 3, h, w) uint8, area-averaged: the one resize of the cache and of deployment."""
+    return F.interpolate(x.float(), size=tuple(size), mode="area").round().clamp(0, 255).to(torch.uint8)
+
+
 def resize_frames(frames: np.ndarray, size: tuple[int, int] | None, block: int = 64) -> torch.Tensor:
-    """(T, H, W, 3) uint8 -> (T, 3, h, w) uint8, area-averaged when downsizing."""
+    """(T, H, W, 3) uint8 -> (T, 3, h, w) uint8, area-averaged when downsizing (in blocks, to bound memory)."""
     x = torch.from_numpy(frames).permute(0, 3, 1, 2)
     if size is None or tuple(x.shape[-2:]) == tuple(size):
         return x.contiguous()
-    out = [
-        F.interpolate(x[i : i + block].float(), size=tuple(size), mode="area").round().clamp(0, 255).to(torch.uint8)
-        for i in range(0, len(x), block)
-    ]
-    return torch.cat(out)
+    return torch.cat([resize_images(x[i : i + block], size) for i in range(0, len(x), block)])
 
 
 class TaskDatasets:
