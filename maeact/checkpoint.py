@@ -6,7 +6,9 @@ Layout (``version`` 1)::
     version         1                          checkpoint layout version
     maeact_version  package version that wrote it
     recipe          the resolved recipe (plain dict); the model is rebuilt from recipe["model"]
-    model           policy state_dict
+    model           policy state_dict (the raw training weights: what a resumed run continues)
+    ema             policy state_dict of the weights' moving average (``train.ema``; None when off): the
+                    run's policy, the one ``load_policy`` returns by default
     stats           NormStats.state_dict() (the normalisation the policy was trained with)
     optimizer       AdamW state_dict (None in an inference-only export)
     rng             one dict per training process (rank order): torch, cuda, numpy, python, sampler
@@ -92,6 +94,7 @@ def save_checkpoint(
     rng: list[dict[str, Any]] | None = None,
     best_val_loss: float | None = None,
     extra: Mapping[str, Any] | None = None,
+    ema_model: Mapping[str, torch.Tensor] | None = None,
 ) -> Path:
     """Write a checkpoint atomically; returns its path."""
     payload = {
@@ -100,6 +103,7 @@ def save_checkpoint(
         "maeact_version": __version__,
         "recipe": to_dict(recipe),
         "model": {k: v.detach().cpu() for k, v in policy.state_dict().items()},
+        "ema": None if ema_model is None else dict(ema_model),
         "stats": stats.state_dict(),
         "optimizer": optimizer.state_dict() if optimizer is not None else None,
         "rng": rng or [],
@@ -209,9 +213,11 @@ def load_model_state(model: nn.Module, payload: Mapping[str, Any], path: str | P
 
 # -- inference -------------------------------------------------------------------------------------------------
 def load_policy(
-    path: str | Path, device: str | torch.device = "cpu"
+    path: str | Path, device: str | torch.device = "cpu", *, ema: bool = True
 ) -> tuple[TensorDictSequential, RecipeConfig, NormStats]:
     """Rebuild the trained policy from a checkpoint alone: ``(policy in eval mode, recipe, stats)``.
+
+    A run trained with ``train.ema`` yields its moving-average weights (``ema=False``: the raw ones).
 
     The model comes from the recipe stored inside; the ImageNet weights file it may name is not needed (the
     checkpoint holds the trained backbone), so the rebuild never reads it.
@@ -229,6 +235,8 @@ def load_policy(
     recipe = recipe_from_dict(payload["recipe"])
     model = replace(recipe.model, backbone=replace(recipe.model.backbone, weights=None))
     policy = build_policy(model)
+    if ema and payload.get("ema") is not None:
+        payload = {**payload, "model": payload["ema"]}
     load_model_state(
         policy,
         payload,

@@ -26,6 +26,22 @@ def _image_size(text: str) -> tuple[int, int]:
     return h, w
 
 
+def _at_least(low: int) -> Callable[[str], int]:
+    """An argparse type: an integer >= ``low`` (a count of 0 or -1 is a usage error, not an empty run)."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+        if value < low:
+            raise argparse.ArgumentTypeError(f"must be >= {low}, got {value}")
+        return value
+
+    parse.__name__ = f"integer >= {low}"
+    return parse
+
+
 def _cameras(text: str) -> list[str]:
     return [c for c in text.split(",") if c]
 
@@ -34,12 +50,12 @@ def _cameras(text: str) -> list[str]:
 def _add_collect(sub) -> None:
     p = sub.add_parser("collect", help="scripted demonstrations -> ACT episode files")
     p.add_argument("--task", required=True, help="transfer_cube | insertion")
-    p.add_argument("--episodes", type=int, default=50, help="good episodes to keep (default 50)")
+    p.add_argument("--episodes", type=_at_least(1), default=50, help="good episodes to keep (default 50)")
     p.add_argument("--out", type=Path, help="output folder (default data/sim_<task>_scripted)")
     p.add_argument("--image-size", type=_image_size, default=(480, 640), help="HxW (default 480x640)")
     p.add_argument("--cameras", type=_cameras, default=["top"], help="comma list (default top)")
-    p.add_argument("--workers", type=int, default=1, help="worker processes (default 1)")
-    p.add_argument("--seed", type=int, default=0, help="episode seeds are seed, seed+1, ... (default 0)")
+    p.add_argument("--workers", type=_at_least(1), default=1, help="worker processes (default 1)")
+    p.add_argument("--seed", type=_at_least(0), default=0, help="episode seeds are seed, seed+1, ... (default 0)")
     p.add_argument("--keep-failed", action="store_true", help="keep episodes whose replay fails")
     p.add_argument("--no-shadows", dest="shadows", action="store_false", help="render without shadows (~3x faster)")
     p.add_argument(
@@ -50,7 +66,7 @@ def _add_collect(sub) -> None:
         default="gzip",
         help="write uncompressed images (the reference layout; ~370 MB an episode at 480x640)",
     )
-    p.add_argument("--max-attempts", type=int, default=None, help="cap on screened episodes (default 2N+10)")
+    p.add_argument("--max-attempts", type=_at_least(1), default=None, help="cap on screened episodes (default 2N+10)")
     p.set_defaults(func=_run_collect)
 
 
@@ -120,19 +136,27 @@ def _add_eval(sub) -> None:
     p = sub.add_parser("eval", help="evaluate a checkpoint with the paper's protocol")
     p.add_argument("--ckpt", required=True, type=Path, help="runs/<run>/best.pt")
     p.add_argument("--tasks", type=_cameras, default=None, help="comma list (default: the recipe's tasks)")
-    p.add_argument("--episodes", type=int, default=50, help="episodes per task and seed (default 50)")
-    p.add_argument("--seeds", type=int, default=3, help="evaluation seeds (default 3)")
+    p.add_argument("--episodes", type=_at_least(1), default=50, help="episodes per task and seed (default 50)")
+    p.add_argument("--seeds", type=_at_least(1), default=3, help="evaluation seeds (default 3)")
+    p.add_argument(
+        "--selection-seeds",
+        action="store_true",
+        help="use the selection seeds (50000, 150000, ...) that training-time rollouts pick checkpoints on, "
+        "instead of the reported evaluation seeds (100000, 200000, ...)",
+    )
     p.add_argument("--temporal-ensemble", choices=["on", "off", "both"], default="both")
-    p.add_argument("--workers", type=int, default=1, help="worker processes (results do not depend on it)")
-    p.add_argument("--record", type=int, default=0, help="record the first K episodes per task to rollouts.rrd")
+    p.add_argument("--workers", type=_at_least(1), default=1, help="worker processes (results do not depend on it)")
+    p.add_argument(
+        "--record", type=_at_least(0), default=0, help="record the first K episodes per task to rollouts.rrd"
+    )
     p.add_argument("--out", type=Path, default=None, help="output folder (default <ckpt folder>/eval)")
     p.add_argument("--render-size", type=_image_size, default=None, help="HxW (default: as the training data)")
-    p.add_argument("--max-steps", type=int, default=None, help="episode length (default the task's, 400)")
+    p.add_argument("--max-steps", type=_at_least(1), default=None, help="episode length (default the task's, 400)")
     p.set_defaults(func=_run_eval)
 
 
 def _run_eval(args: argparse.Namespace) -> None:
-    from maeact.evaluate import evaluate, results_table
+    from maeact.evaluate import EVAL_SEED_BASE, SELECTION_SEED_BASE, evaluate, results_table
 
     report = evaluate(
         args.ckpt,
@@ -145,6 +169,7 @@ def _run_eval(args: argparse.Namespace) -> None:
         out=args.out,
         render_size=args.render_size,
         max_steps=args.max_steps,
+        seed_base=SELECTION_SEED_BASE if args.selection_seeds else EVAL_SEED_BASE,
     )
     print(results_table([report]))
     print(f"results: {report['out']}/eval.json")
@@ -157,7 +182,7 @@ def _add_view(sub) -> None:
     p = sub.add_parser("view", help="record dataset episodes for the Rerun viewer")
     p.add_argument("target", type=Path, help="an episode folder or one episode_<i>.hdf5")
     p.add_argument("--out", type=Path, default=None, help=".rrd file (default next to the data)")
-    p.add_argument("--episodes", type=int, default=None, help="first K episodes of a folder (default all)")
+    p.add_argument("--episodes", type=_at_least(1), default=None, help="first K episodes of a folder (default all)")
     p.add_argument("--cameras", type=_cameras, default=None, help="comma list (default all)")
     p.set_defaults(func=_run_view)
 
@@ -175,10 +200,10 @@ def _add_quickstart(sub) -> None:
         "quickstart", help="the main job on a small default: collect, train a mini MAE-ACT, evaluate, record"
     )
     p.add_argument("--out", type=Path, default=Path("runs/quickstart"), help="output folder")
-    p.add_argument("--episodes", type=int, default=4, help="demonstrations per task (default 4)")
-    p.add_argument("--steps", type=int, default=300, help="training steps (default 300)")
-    p.add_argument("--eval-episodes", type=int, default=2, help="evaluation episodes per task and mode")
-    p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--episodes", type=_at_least(2), default=4, help="demonstrations per task (default 4)")
+    p.add_argument("--steps", type=_at_least(1), default=300, help="training steps (default 300)")
+    p.add_argument("--eval-episodes", type=_at_least(1), default=2, help="evaluation episodes per task and mode")
+    p.add_argument("--workers", type=_at_least(1), default=2)
     p.set_defaults(func=_run_quickstart)
 
 

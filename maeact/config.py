@@ -46,6 +46,10 @@ class DataConfig:
     """Seed of the train/validation split."""
     normalization: str = "pooled"
     """Action statistics: ``pooled`` over all tasks (the reference) or ``per_task``."""
+    presence_flags: bool = False
+    """State-only policies: append one presence flag per object-slot group to the object state (DESIGN
+    decision 9). With the two paper tasks (disjoint objects) the flags are a one-hot of which objects exist,
+    which the zeroed slots already imply; the flags make it unambiguous (issue 9, hypothesis 4)."""
     cache_dir: str | None = None
     """Memmapped dataset cache; null = ``<root>/.cache``. Rebuilt when sources or chunk size change."""
 
@@ -67,6 +71,23 @@ class TrainConfig:
     weight_decay: float = 1e-4
     grad_clip: float | None = None
     """Clip the global gradient norm (null: off, as ACT)."""
+    lr_schedule: str = "constant"
+    """``constant`` (ACT's) or ``cosine``: after the warm-up, cosine decay to ``lr_min_ratio`` x lr at the last step."""
+    warmup_steps: int = 0
+    """Linear learning-rate warm-up from lr / warmup_steps to lr over the first N steps (either schedule)."""
+    lr_min_ratio: float = 0.0
+    """Final learning rate of the cosine schedule, as a fraction of ``lr`` (and ``lr_backbone``)."""
+    ema: float | None = None
+    """Decay of an exponential moving average of the weights (e.g. 0.999; null: off). When on, the average IS
+    the run's policy: validation, rollouts, ``best*.pt`` selection and ``maeact eval`` use it; ``last.pt``
+    also keeps the raw weights to resume from."""
+    grad_method: str = "sum"
+    """How the tasks' gradients combine: ``sum`` (Eq. 17, the paper's) or ``pcgrad`` (each task's gradient
+    loses its component along another task's conflicting gradient; Yu et al. 2020). ``pcgrad`` costs one
+    backward pass per task plus one for cross-task terms (symKL)."""
+    grad_cosine_every: int = 0
+    """Log ``train/grad_cosine`` (mean pairwise cosine between the tasks' gradients) every N steps (0: off;
+    every step under ``pcgrad``, where it is free). Costs one extra backward pass per task on those steps."""
     seed: int = 0
     """Seed of parameters, sampling and the CVAE noise."""
     device: str = "auto"
@@ -78,9 +99,12 @@ class TrainConfig:
     """``last.pt`` every N steps (resume point)."""
     val_batches: int = 4
     eval_every: int = 0
-    """Evaluation rollouts every N steps (0: off): ``eval_episodes`` episodes per task with temporal ensemble,
-    success rates logged as ``eval/success_<task>`` (rank 0; the other ranks wait)."""
+    """Selection rollouts every N steps and at the end (0: off): ``eval_episodes`` episodes per task with
+    temporal ensemble on the SELECTION seeds (disjoint from ``maeact eval``'s reported seeds), logged as
+    ``eval/success_<task>`` and ``eval/success_mean``; the best mean is kept as ``best_success.pt`` (rank 0;
+    the other ranks wait)."""
     eval_episodes: int = 2
+    """Selection episodes per task at each rollout evaluation."""
     eval_max_steps: int | None = None
     """Episode length of those rollouts (null: the task's 400 steps)."""
     compile: bool = False
@@ -212,7 +236,8 @@ def _derive(cfg: DictConfig) -> None:
     cfg.model.num_tasks = len(tasks)
     cfg.model.cameras = list(cfg.data.cameras)
     if cfg.model.observation == "state":
-        cfg.model.env_state_dim = sum(s.env_state_dim for s in specs)
+        flags = sum(s.env_state_dim > 0 for s in specs) if cfg.data.presence_flags else 0
+        cfg.model.env_state_dim = sum(s.env_state_dim for s in specs) + flags
 
 
 def validate(recipe: RecipeConfig) -> None:
@@ -229,10 +254,39 @@ def validate(recipe: RecipeConfig) -> None:
         raise RecipeError(f"data.image_size must be [H, W], got {recipe.data.image_size}")
     if recipe.logger not in ("csv", "wandb"):
         raise RecipeError(f"logger must be csv|wandb, got {recipe.logger!r}")
-    if recipe.train.batch_size < 1:
-        raise RecipeError(f"train.batch_size must be >= 1, got {recipe.train.batch_size}")
+    _validate_train(recipe.train)
     if recipe.model.num_tasks < 2 and recipe.model.has_prototype:
         raise RecipeError("a task prototype (model.queries expert|mixture or model.heads task) needs >= 2 data.tasks")
+
+
+LR_SCHEDULES = ("constant", "cosine")
+GRAD_METHODS = ("sum", "pcgrad")
+
+
+def _validate_train(cfg: TrainConfig) -> None:
+    lower_bounds = {
+        "batch_size": 1,
+        "log_every": 1,
+        "val_every": 1,
+        "ckpt_every": 1,
+        "val_batches": 0,
+        "eval_every": 0,
+        "eval_episodes": 1,
+        "warmup_steps": 0,
+        "grad_cosine_every": 0,
+    }
+    for name, low in lower_bounds.items():
+        value = getattr(cfg, name)
+        if value < low:
+            raise RecipeError(f"train.{name} must be >= {low}, got {value}")
+    if cfg.lr_schedule not in LR_SCHEDULES:
+        raise RecipeError(f"train.lr_schedule must be one of {'|'.join(LR_SCHEDULES)}, got {cfg.lr_schedule!r}")
+    if not 0.0 <= cfg.lr_min_ratio <= 1.0:
+        raise RecipeError(f"train.lr_min_ratio must be in [0, 1], got {cfg.lr_min_ratio}")
+    if cfg.ema is not None and not 0.0 < cfg.ema < 1.0:
+        raise RecipeError(f"train.ema must be a decay in (0, 1) such as 0.999 (or null: off), got {cfg.ema}")
+    if cfg.grad_method not in GRAD_METHODS:
+        raise RecipeError(f"train.grad_method must be one of {'|'.join(GRAD_METHODS)}, got {cfg.grad_method!r}")
 
 
 def to_yaml(recipe: RecipeConfig) -> str:

@@ -28,7 +28,13 @@ from maeact.envs.tasks import get_task
 
 log = logging.getLogger(__name__)
 EVAL_SEED_BASE = 100_000
-"""Evaluation seeds are far from the collection seeds (0, 1, 2, ...), so no start pose is a training one."""
+"""Reported evaluation seeds (100000, 200000, ...): far from the collection seeds (0, 1, 2, ...), so no start
+pose is a training one."""
+SELECTION_SEED_BASE = 50_000
+"""Selection seeds (50000, 150000, ...) of the training-time rollouts that pick ``best_success.pt``: disjoint
+from the reported ones (< 50000 episodes per seed), so a checkpoint is never chosen on the episodes it is
+reported on."""
+SEED_STRIDE = 100_000
 
 
 @dataclass(frozen=True)
@@ -63,8 +69,9 @@ class EpisodeResult:
         return self.max_reward >= 4
 
 
-def eval_seeds(n: int) -> list[int]:
-    return [EVAL_SEED_BASE * (j + 1) for j in range(n)]
+def eval_seeds(n: int, base: int = EVAL_SEED_BASE) -> list[int]:
+    """The first seed of each of ``n`` seed groups; episode i of group s starts from seed ``s + i``."""
+    return [base + SEED_STRIDE * j for j in range(n)]
 
 
 def checkpoint_hash(path: str | Path) -> str:
@@ -215,6 +222,7 @@ def evaluate(
     shadows: bool | None = None,
     max_steps: int | None = None,
     progress: bool = True,
+    seed_base: int = EVAL_SEED_BASE,
 ) -> dict:
     """Evaluate a checkpoint; writes ``eval.json`` (and ``rollouts.rrd`` with ``record``) into `out`.
 
@@ -233,7 +241,11 @@ def evaluate(
     if modes is None:
         raise ValueError(f"--temporal-ensemble must be on|off|both, got {temporal_ensemble!r}")
     out = Path(out) if out else Path(ckpt).parent / "eval"
-    seed_list = eval_seeds(seeds)
+    if episodes < 1 or seeds < 1:
+        raise ValueError(f"evaluation needs >= 1 episode and >= 1 seed, got episodes={episodes}, seeds={seeds}")
+    if episodes >= SEED_STRIDE:
+        raise ValueError(f"at most {SEED_STRIDE - 1} episodes per seed (seed groups are {SEED_STRIDE} apart)")
+    seed_list = eval_seeds(seeds, seed_base)
     jobs = []
     for task in tasks:
         size, shade = default_render(recipe, task)

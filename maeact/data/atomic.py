@@ -37,3 +37,16 @@ def write_atomic(path: str | Path, write: Callable[[Path], Any]) -> None:
 
 def write_json(path: str | Path, data: Any) -> None:
     write_atomic(path, lambda p: p.write_text(json.dumps(data, indent=2) + "\n"))
+
+
+def sweep_temp_files(folder: str | Path, extra: tuple[str, ...] = ()) -> list[Path]:
+    """Remove what interrupted atomic writes left in `folder` (``.<name>.*.tmp``; kill -9 skips every
+    ``finally``); returns the removed paths. Call it when a folder is opened for writing."""
+    folder = Path(folder)
+    if not folder.is_dir():
+        return []
+    leftovers = [p for p in folder.glob(".*.tmp") if p.is_file()]
+    leftovers += [folder / name for name in extra if (folder / name).is_file()]
+    for p in leftovers:
+        p.unlink(missing_ok=True)
+    return leftovers

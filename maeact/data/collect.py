@@ -208,6 +208,8 @@ def collect(
     if episodes < 1:
         raise CollectError(f"--episodes must be >= 1, got {episodes}")
     out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise CollectError(f"--out {out} is a file, not a folder: name a folder (e.g. data/sim_{task}_scripted)")
     out.mkdir(parents=True, exist_ok=True)
     size = (int(image_size[0]), int(image_size[1]))
     settings = CollectSettings(task, int(seed), size, tuple(cameras), shadows, compression)

@@ -13,6 +13,7 @@ import hashlib
 import json
 import logging
 import shutil
+import sys
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -144,6 +145,7 @@ class TaskDatasets:
             split: [TensorDict.load_memmap(cache / s.task / split) for s in sources] for split in SPLITS
         }  # fmt: skip
         stats = _load_or_compute_stats(cache, rows["train"], [s.task for s in sources], data.normalization)
+        stats.presence_flags = bool(data.presence_flags)
         return cls([s.task for s in sources], rows, stats, cache, images)
 
     # -- sampling ----------------------------------------------------------------------------------------------
@@ -232,14 +234,21 @@ def _build_cache(cache: Path, sources: list[SourceEpisodes], cameras, size, chun
     total = sum(len(s.train) + len(s.val) for s in sources)
     bar = tqdm(total=total, desc="build dataset cache", unit="ep", disable=not progress)
     episode = 0
-    for task_id, s in enumerate(sources):
-        for split in SPLITS:
-            parts = []
-            for path in getattr(s, split):
-                parts.append(_episode_rows(path, task_id, episode, slots, cameras, size, chunk))
-                episode += 1
-                bar.update(1)
-            torch.cat(parts).memmap_(tmp / s.task / split)
+    try:
+        for task_id, s in enumerate(sources):
+            for split in SPLITS:
+                parts = []
+                for path in getattr(s, split):
+                    parts.append(_episode_rows(path, task_id, episode, slots, cameras, size, chunk))
+                    episode += 1
+                    bar.update(1)
+                torch.cat(parts).memmap_(tmp / s.task / split)
+    except BaseException:
+        bar.close()
+        if progress:
+            print(file=sys.stderr, flush=True)  # the error goes below the bar, not onto its line
+        shutil.rmtree(tmp, ignore_errors=True)  # a failed build leaves nothing behind
+        raise
     bar.close()
     meta = {
         "tasks": tasks,

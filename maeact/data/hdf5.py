@@ -138,6 +138,17 @@ def _validate(ep: Episode, path: Path) -> None:
             raise EpisodeFileError(f"{path}: '/{name}' has shape {arr.shape}, expected ({n}, {STATE_DIM})")
     if ep.env_state is not None and (ep.env_state.ndim != 2 or len(ep.env_state) != n):
         raise EpisodeFileError(f"{path}: '/observations/env_state' has shape {ep.env_state.shape}, expected ({n}, S)")
+    arrays = {"observations/qpos": ep.qpos, "observations/qvel": ep.qvel, "action": ep.action}
+    if ep.env_state is not None:
+        arrays["observations/env_state"] = ep.env_state
+    for name, arr in arrays.items():
+        bad = ~np.isfinite(arr)
+        if bad.any():
+            step = int(np.argwhere(bad)[0][0])
+            raise EpisodeFileError(
+                f"{path}: '/{name}' holds {int(bad.sum())} non-finite values (first at step {step}); "
+                "delete the file and re-collect it, or move it out of the dataset folder"
+            )
     for cam, frames in ep.images.items():
         if frames.dtype != np.uint8 or frames.ndim != 4 or frames.shape[0] != n or frames.shape[-1] != 3:
             raise EpisodeFileError(

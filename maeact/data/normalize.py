@@ -34,6 +34,9 @@ class NormStats:
     env_state_owned: Tensor
     """[N, S] bool: which object slots each task owns."""
     pooled_actions: bool = True
+    presence_flags: bool = False
+    """Append one 0/1 flag per object-slot group (each task's objects) to the normalised object state: a
+    missing object is zero after normalisation, which alone also reads as "at its mean pose"."""
 
     @classmethod
     def compute(
@@ -68,9 +71,16 @@ class NormStats:
         return (qpos - self.qpos_mean.to(qpos)) / self.qpos_std.to(qpos)
 
     def normalize_env_state(self, env_state: Tensor, task_id: Tensor) -> Tensor:
-        """Normalise every owned slot; zero the slots the sample's task does not own."""
-        mask = self.env_state_owned.to(env_state.device)[task_id].to(env_state.dtype)
-        return (env_state - self.env_state_mean.to(env_state)) / self.env_state_std.to(env_state) * mask
+        """Normalise every owned slot; zero the slots the sample's task does not own; [..., S] (+ G flags)."""
+        owned = self.env_state_owned.to(env_state.device)
+        mask = owned[task_id].to(env_state.dtype)
+        out = (env_state - self.env_state_mean.to(env_state)) / self.env_state_std.to(env_state) * mask
+        if not self.presence_flags:
+            return out
+        # one flag per slot group; every task owns its own objects, so the groups are the tasks that have any
+        has_objects = owned.any(-1)
+        flags = torch.nn.functional.one_hot(task_id.long(), owned.shape[0])[..., has_objects]
+        return torch.cat([out, flags.to(out.dtype)], dim=-1)
 
     def normalize_action(self, action: Tensor, task_id: Tensor) -> Tensor:
         """action [B, ..., 14] with the statistics of each sample's task."""

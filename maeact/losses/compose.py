@@ -162,6 +162,10 @@ class MAEACTLoss(LossModule):
         self.convert_to_functional(actor_network, "actor_network")
         self.terms = nn.ModuleDict(dict(terms))
         self.weights = {name: float((weights or {}).get(name, 1.0)) for name in terms}
+        self.num_tasks = max((int(getattr(t, "num_tasks", 1)) for t in self.terms.values()), default=1)
+        self.task_key: NestedKey = "task_id"
+        self.per_task = False
+        """When True, the output also holds ``task_losses`` [N] (with grad): each task's share of the total."""
 
     @property
     def in_keys(self) -> list[NestedKey]:
@@ -213,7 +217,28 @@ class MAEACTLoss(LossModule):
         if not weighted:
             raise RuntimeError("no loss term returned a 'loss*' entry")
         out["total_loss"] = torch.stack(weighted).sum()
+        if self.per_task:
+            out["task_losses"] = self._task_losses(td)
         return TensorDict(out, batch_size=[])
+
+    def _task_losses(self, td: TensorDictBase) -> torch.Tensor:
+        """[N] weighted loss of each task's samples alone (with grad), from the same policy pass.
+
+        Every term is rerun on one task's rows; what the sum of these misses of the total is the cross-task
+        part (symKL), which a gradient method adds unchanged. Used by ``train.grad_method=pcgrad`` and the
+        gradient-cosine diagnostic; off by default (``per_task = False``).
+        """
+        task_id = td.get(self.task_key).reshape(-1)
+        losses = []
+        for t in range(self.num_tasks):
+            rows = td[task_id == t]
+            total = torch.zeros((), device=task_id.device)
+            for name, term in self.terms.items():
+                for key, value in term(rows).items():
+                    if isinstance(key, str) and key.startswith("loss"):
+                        total = total + self.weights[name] * value
+            losses.append(total)
+        return torch.stack(losses)
 
 
 def _writes(policy: TensorDictModuleBase, key: NestedKey) -> bool:
@@ -298,10 +323,11 @@ def build_loss(cfg: LossConfig | Mapping[str, Any], policy: TensorDictModuleBase
             symkl_weight=cfg.symkl_weight,
             kl_gaussian_weight=cfg.kl_weight,
             symkl_max=cfg.symkl_max,
+            free_bits=cfg.kl_free_bits,
         )
         weights["latent"] = cfg.latent_weight
     elif cfg.kl:
-        terms["kl"], weights["kl"] = KLLoss(num_tasks), cfg.kl_weight
+        terms["kl"], weights["kl"] = KLLoss(num_tasks, free_bits=cfg.kl_free_bits), cfg.kl_weight
     for name in ("latent", "kl"):
         if name in terms:
             _require(policy, terms[name].tensor_keys.mu, name)

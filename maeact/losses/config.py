@@ -55,6 +55,11 @@ class LossConfig:
     latent term's KL-Gaussian half (Eq. 5) is the same per-task KL and takes ``kl_weight``."""
     kl_weight: float = 10.0
     """Weight of the KL to N(0, I), ACT's beta; with ``latent`` on, the weight of Eq. 5 in ``loss_latent``."""
+    kl_free_bits: float = 0.0
+    """Free bits of the KL to N(0, I) (plain ``kl`` and Eq. 5 alike), in nats per latent dimension and task:
+    each dimension's task-mean KL counts as at least this much, so the prior stops pulling below it. 0 is
+    ACT's KL. The K rows' symKL is inert on a posterior that KL weight 10 collapsed onto N(0, I) (a K variant
+    of the study: e.g. 0.1 nats x 32 dims leaves room for the tasks' latents to separate)."""
 
     latent: bool = False
     """Latent disentanglement (Eq. 15 = symKL, Eq. 4, + KL-Gaussian, Eq. 5); replaces the plain ``kl`` term.
@@ -91,6 +96,8 @@ def validate_loss_config(cfg: LossConfig, num_tasks: int) -> None:
         value = getattr(cfg, name)
         if not math.isfinite(value) or value < 0:
             raise ValueError(f"loss.{name} must be a finite number >= 0, got {value}")
+    if not (math.isfinite(cfg.kl_free_bits) and cfg.kl_free_bits >= 0):
+        raise ValueError(f"loss.kl_free_bits must be a finite number >= 0, got {cfg.kl_free_bits}")
     if cfg.symkl_max is not None and not (math.isfinite(cfg.symkl_max) and cfg.symkl_max > 0):
         raise ValueError(f"loss.symkl_max must be > 0 (or null for no bound), got {cfg.symkl_max}")
     if cfg.latent and not cfg.kl:

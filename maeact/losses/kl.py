@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import torch
 from tensordict import TensorDict, TensorDictBase
 from tensordict.utils import NestedKey
 from torch import Tensor
@@ -14,8 +15,27 @@ from maeact.losses.recon import per_task_metrics, task_means, task_metric_names
 
 def kl_to_standard_normal(mu: Tensor, logvar: Tensor) -> Tensor:
     """KL(N(mu, exp(logvar)) || N(0, I)) of each sample, summed over the latent dims: [B, Z] -> [B]."""
+    return kl_per_dim(mu, logvar).sum(-1)
+
+
+def kl_per_dim(mu: Tensor, logvar: Tensor) -> Tensor:
+    """KL(N(mu, exp(logvar)) || N(0, I)) of each sample and latent dim: [B, Z] -> [B, Z]."""
     mu, logvar = mu.float(), logvar.float()
-    return 0.5 * (mu.pow(2) + logvar.exp() - 1.0 - logvar).sum(-1)
+    return 0.5 * (mu.pow(2) + logvar.exp() - 1.0 - logvar)
+
+
+def task_kl(mu: Tensor, logvar: Tensor, task_id: Tensor, num_tasks: int, free_bits: float = 0.0):
+    """Per-task mean KL to N(0, I), summed over latent dims: ``([N] KL, [N] counts)``.
+
+    With ``free_bits`` > 0 each dimension's task-mean KL counts as at least ``free_bits`` nats (Kingma et al.,
+    2016): below that the prior exerts no pull, so a posterior collapsed onto N(0, I) by ACT's weight of 10
+    can carry up to ``free_bits`` nats per dimension of information (e.g. which task), which a symKL between
+    the tasks can then act on. ``free_bits=0`` is ACT's KL exactly.
+    """
+    per_dim, counts = task_means(kl_per_dim(mu, logvar), task_id, num_tasks)  # [N, Z]
+    if free_bits > 0:
+        per_dim = torch.where(counts[:, None] > 0, per_dim.clamp_min(free_bits), per_dim)
+    return per_dim.sum(-1), counts
 
 
 class KLLoss(LossModule):
@@ -37,6 +57,7 @@ class KLLoss(LossModule):
 
     Args:
         num_tasks: N, the number of tasks the ids index.
+        free_bits: nats per latent dimension the prior does not penalise (``loss.kl_free_bits``; 0: ACT's).
 
     Examples:
         >>> import torch
@@ -64,9 +85,10 @@ class KLLoss(LossModule):
     default_keys = _AcceptedKeys
     tensor_keys: _AcceptedKeys
 
-    def __init__(self, num_tasks: int) -> None:
+    def __init__(self, num_tasks: int, free_bits: float = 0.0) -> None:
         super().__init__()
         self.num_tasks = num_tasks
+        self.free_bits = free_bits
 
     @property
     def in_keys(self) -> list[NestedKey]:
@@ -80,8 +102,10 @@ class KLLoss(LossModule):
     def forward(self, tensordict: TensorDictBase) -> TensorDict:
         k = self.tensor_keys
         task_id = tensordict.get(k.task_id).reshape(-1)
-        kl = kl_to_standard_normal(tensordict.get(k.mu), tensordict.get(k.logvar)).reshape(-1)
-        kl_task, counts = task_means(kl, task_id, self.num_tasks)
+        mu = tensordict.get(k.mu).reshape(task_id.numel(), -1)
+        logvar = tensordict.get(k.logvar).reshape(task_id.numel(), -1)
+        kl = kl_to_standard_normal(mu, logvar)
+        kl_task, counts = task_kl(mu, logvar, task_id, self.num_tasks, self.free_bits)
         return TensorDict(
             {
                 "loss_kl": kl_task.sum(),

@@ -10,7 +10,7 @@ from tensordict.utils import NestedKey
 from torch import Tensor
 from torchrl.objectives import LossModule
 
-from maeact.losses.kl import kl_to_standard_normal
+from maeact.losses.kl import task_kl
 from maeact.losses.recon import per_task_metrics, task_means, task_metric_names
 
 VAR_FLOOR = 1e-12
@@ -134,6 +134,7 @@ class LatentDisentanglementLoss(LossModule):
         symkl_weight: float = 1.0,
         kl_gaussian_weight: float = 1.0,
         symkl_max: float | None = 10.0,
+        free_bits: float = 0.0,
     ) -> None:
         super().__init__()
         if symkl_max is not None and symkl_max <= 0:
@@ -141,6 +142,7 @@ class LatentDisentanglementLoss(LossModule):
         self.num_tasks = num_tasks
         self.symkl_weight = symkl_weight
         self.kl_gaussian_weight = kl_gaussian_weight
+        self.free_bits = free_bits
         self.symkl_max = symkl_max
 
     @property
@@ -174,7 +176,7 @@ class LatentDisentanglementLoss(LossModule):
         symkl = divergence.sum() / n_pairs
         symkl_bounded = saturate(divergence, self.symkl_max).sum() / n_pairs
 
-        kl_task, _ = task_means(kl_to_standard_normal(mu, logvar), task_id, self.num_tasks)
+        kl_task, _ = task_kl(mu, logvar, task_id, self.num_tasks, self.free_bits)
         kl_gaussian = kl_task.sum()
         return TensorDict(
             {

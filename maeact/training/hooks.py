@@ -5,21 +5,25 @@ Each hook is a ``torchrl.trainers.TrainerHookBase`` registered at the Trainer st
 =========================  ==========================================================
 stage                      hooks (in order)
 =========================  ==========================================================
-``post_optim``             :class:`StepCounter`
+``post_optim``             :class:`StepCounter`, :class:`UpdateEMA`, torchrl's ``LRSchedulerHook``
 ``post_optim_complete_log``:class:`LogMetrics`, :class:`ProgressBar`
-``post_steps``             :class:`Validate`, :class:`SaveCheckpoints`
+``post_steps``             :class:`Validate`, :class:`EvaluateRollouts`, :class:`SaveCheckpoints`
 =========================  ==========================================================
 
-They share one :class:`RunState` (step, best and last validation loss), which is what a checkpoint stores
-besides the model, optimiser and RNGs. Steps are optimiser steps (the logs' x axis), not torchrl "frames".
+They share one :class:`RunState` (step, best and last validation loss, best selection success), which is what
+a checkpoint stores besides the model, optimiser and RNGs. Steps are optimiser steps (the logs' x axis), not
+torchrl "frames".
 """
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import math
+import os
 import time
 from collections.abc import Callable, Sequence
+from contextlib import AbstractContextManager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -46,6 +50,8 @@ class RunState:
     steps: int = 0
     best_val_loss: float | None = None
     last_val_loss: float | None = None
+    best_success: float | None = None
+    """Highest mean selection-rollout success over tasks so far (``best_success.pt``)."""
 
     def due(self, every: int) -> bool:
         """True every ``every`` steps and at the last step."""
@@ -80,6 +86,18 @@ class StepCounter(_Hook):
         self.state.step += 1
 
 
+class UpdateEMA(_Hook):
+    """Fold the new weights into the moving average after every optimiser step (``train.ema``)."""
+
+    stage = "post_optim"
+
+    def __init__(self, ema) -> None:
+        self.ema = ema
+
+    def __call__(self) -> None:
+        self.ema.update()
+
+
 class LogMetrics(_Hook):
     """Every ``every`` steps, log the mean of each scalar loss output since the last log, plus learning rates,
     samples/s and the share of wall time spent waiting for data. Sums stay on the device between logs."""
@@ -106,6 +124,7 @@ class LogMetrics(_Hook):
 
     def _reset(self) -> None:
         self._sums: dict[str, torch.Tensor] = {}
+        self._counts: dict[str, int] = {}  # per key: some metrics (grad_cosine) exist only on some steps
         self._count = 0
         self._t0 = time.perf_counter()
         self._wait0 = self.feed.wait_s
@@ -116,11 +135,12 @@ class LogMetrics(_Hook):
                 if isinstance(key, str) and value.numel() == 1:
                     value = value.detach().float().reshape(())
                     self._sums[key] = self._sums[key] + value if key in self._sums else value
+                    self._counts[key] = self._counts.get(key, 0) + 1
             self._count += 1
         if not self.state.due(self.every) or self._count == 0:
             return
         elapsed = max(time.perf_counter() - self._t0, 1e-9)
-        metrics = {f"train/{k}": float(v) / self._count for k, v in self._sums.items()}
+        metrics = {f"train/{k}": float(v) / self._counts[k] for k, v in self._sums.items()}
         for group in self.optimizer.param_groups:
             metrics[f"train/lr_{group.get('name', 'group')}"] = float(group["lr"])
         metrics["train/samples_per_s"] = self._count * self.samples_per_step / elapsed
@@ -157,6 +177,7 @@ class Validate(_Hook):
         loggers: Sequence[Logger],
         amp: bool = False,
         on_best: Callable[[], None] | None = None,
+        weights: Callable[[], AbstractContextManager] = contextlib.nullcontext,
     ) -> None:
         self.dataset = dataset
         self.loss = loss
@@ -170,6 +191,7 @@ class Validate(_Hook):
         self.loggers = list(loggers)
         self.amp = amp
         self.on_best = on_best
+        self.weights = weights
 
     def __call__(self) -> None:
         if self.batches <= 0 or not self.state.due(self.every):
@@ -190,7 +212,7 @@ class Validate(_Hook):
         """Mean of every scalar loss output over the validation batches."""
         devices = [self.feed.device] if self.feed.device.type == "cuda" else []
         sums: dict[str, torch.Tensor] = {}
-        with torch.random.fork_rng(devices=devices, device_type=self.feed.device.type):
+        with torch.random.fork_rng(devices=devices, device_type=self.feed.device.type), self.weights():
             torch.manual_seed(self.seed)
             generator = torch.Generator().manual_seed(self.seed)
             batches = self.dataset.batches("val", self.batch_size, generator=generator)
@@ -209,10 +231,14 @@ class Validate(_Hook):
 
 
 class EvaluateRollouts(_Hook):
-    """Policy rollouts in the sim every ``every`` steps: the success rate per task, logged as ``eval/success_*``.
+    """Selection rollouts every ``every`` steps and at the end: success per task on the selection seeds.
 
-    Runs on the main process only, on a snapshot checkpoint (``eval/step_<n>/snapshot.pt`` next to its
-    ``eval.json``), inside ``torch.random.fork_rng`` so the training run's random streams are untouched.
+    The seeds are disjoint from the ones ``maeact eval`` reports (``maeact.evaluate.SELECTION_SEED_BASE``), so
+    picking a checkpoint by these rollouts does not bias the reported figures. Logs ``eval/success_<task>``,
+    ``eval/episodes_<task>`` and ``eval/success_mean``; writes ``eval/step_<n>/eval.json``; keeps the checkpoint
+    with the highest mean success over tasks as ``best_success.pt`` (ties go to the later step: the longer
+    trained of equally scored policies). The snapshot evaluated is a temporary file, removed afterwards. Runs on
+    the main process, inside ``torch.random.fork_rng``, so the training run's random streams are untouched.
     """
 
     stage = "post_steps"
@@ -239,23 +265,43 @@ class EvaluateRollouts(_Hook):
     def __call__(self) -> None:
         if self.every <= 0 or not self.state.due(self.every):
             return
-        from maeact.evaluate import evaluate
+        from maeact.evaluate import SELECTION_SEED_BASE, evaluate
 
         folder = self.out / "eval" / f"step_{self.state.step}"
-        with torch.random.fork_rng(devices=[]):
-            ckpt = self.snapshot(folder / "snapshot.pt")
-            report = evaluate(
-                ckpt,
-                episodes=self.episodes,
-                seeds=1,
-                temporal_ensemble="on",
-                max_steps=self.max_steps,
-                out=folder,
-                progress=False,
+        tmp = self.out / ".rollout_snapshot.pt"
+        try:
+            with torch.random.fork_rng(devices=[]):
+                ckpt = self.snapshot(tmp)
+                report = evaluate(
+                    ckpt,
+                    episodes=self.episodes,
+                    seeds=1,
+                    seed_base=SELECTION_SEED_BASE,
+                    temporal_ensemble="on",
+                    max_steps=self.max_steps,
+                    out=folder,
+                    progress=False,
+                )
+            summary = {task: s["te"] for task, s in report["summary"].items()}
+            metrics = {f"eval/success_{task}": s["success"]["mean"] for task, s in summary.items()}
+            metrics |= {f"eval/episodes_{task}": float(s["episodes"]) for task, s in summary.items()}
+            mean = sum(s["success"]["mean"] for s in summary.values()) / len(summary)
+            metrics["eval/success_mean"] = mean
+            log_scalars(self.loggers, metrics, self.state.step)
+            best = self.state.best_success
+            if best is None or mean >= best:
+                self.state.best_success = mean
+                os.replace(tmp, self.out / "best_success.pt")
+            log.info(
+                "step %d/%d: selection success %.3f (best %.3f) %s",
+                self.state.step,
+                self.state.steps,
+                mean,
+                self.state.best_success,
+                {k: v for k, v in metrics.items() if "success_" in k},
             )
-        metrics = {f"eval/success_{task}": s["te"]["success"]["mean"] for task, s in report["summary"].items()}
-        log_scalars(self.loggers, metrics, self.state.step)
-        log.info("step %d/%d: rollout success %s", self.state.step, self.state.steps, metrics)
+        finally:
+            tmp.unlink(missing_ok=True)
 
 
 class SaveCheckpoints(_Hook):
@@ -293,6 +339,8 @@ class ProgressBar(_Hook):
         self.bar.set_postfix(postfix, refresh=False)
 
     def close(self) -> None:
+        if self.state.best_val_loss is not None:  # the last validation runs after the last refresh
+            self.bar.set_postfix_str(f"best_val={self.state.best_val_loss:.4f}", refresh=True)
         self.bar.close()
 
 

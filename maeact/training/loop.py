@@ -8,10 +8,12 @@ resolved recipe), ``metrics/`` (torchrl ``CSVLogger`` files, one CSV per scalar:
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import math
 import os
 import random
+import shutil
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -19,7 +21,7 @@ import numpy as np
 import torch
 from tensordict.nn import TensorDictModule, TensorDictSequential
 from torchrl.record.loggers import CSVLogger, Logger
-from torchrl.trainers import Trainer
+from torchrl.trainers import LRSchedulerHook, Trainer
 
 from maeact.checkpoint import (
     capture_rng,
@@ -30,12 +32,13 @@ from maeact.checkpoint import (
     save_checkpoint,
 )
 from maeact.config import RecipeConfig, TrainConfig, to_dict, to_yaml
-from maeact.data.atomic import write_atomic
+from maeact.data.atomic import sweep_temp_files, write_atomic
 from maeact.data.dataset import TaskDatasets
 from maeact.data.normalize import NormStats
 from maeact.losses import MAEACTLoss, build_loss
 from maeact.modules import build_policy
 from maeact.training.dist import DistContext
+from maeact.training.ema import EMAWeights
 from maeact.training.feed import DatasetFeed
 from maeact.training.hooks import (
     EvaluateRollouts,
@@ -44,9 +47,11 @@ from maeact.training.hooks import (
     RunState,
     SaveCheckpoints,
     StepCounter,
+    UpdateEMA,
     Validate,
     truncate_scalars,
 )
+from maeact.training.schedule import build_scheduler
 from maeact.training.stepper import TrainStepper, build_optimizer
 
 log = logging.getLogger(__name__)
@@ -98,6 +103,7 @@ class TrainingRun:
     state: RunState
     loggers: list[Logger] = field(default_factory=list)
     progress: ProgressBar | None = None
+    ema: EMAWeights | None = None
 
     def close(self) -> None:
         if self.progress is not None:
@@ -120,16 +126,31 @@ class CheckpointWriter:
         rng = run.dist.gather(capture_rng(run.feed.generator))
         if not run.dist.is_main:
             return None
+        return self._save(run.out / name, optimizer=run.optimizer, rng=rng)
+
+    def snapshot(self, path: Path) -> Path:
+        """An inference-only checkpoint of the run's policy now (rank 0; no optimiser, no RNG states)."""
+        return self._save(path, optimizer=None, rng=None)
+
+    def _save(self, path: Path, *, optimizer, rng) -> Path:
+        run = self.run
+        extra = {
+            **self.extra,
+            "last_val_loss": run.state.last_val_loss,
+            "best_success": run.state.best_success,
+            "ema_updates": run.ema.updates if run.ema is not None else 0,
+        }
         return save_checkpoint(
-            run.out / name,
+            path,
             recipe=run.recipe,
             policy=run.policy,
             stats=self.stats,
             step=run.state.step,
-            optimizer=run.optimizer,
+            optimizer=optimizer,
             rng=rng,
             best_val_loss=run.state.best_val_loss,
-            extra={**self.extra, "last_val_loss": run.state.last_val_loss},
+            extra=extra,
+            ema_model=run.ema.model_state(run.policy) if run.ema is not None else None,
         )
 
 
@@ -188,6 +209,13 @@ def assemble(recipe: RecipeConfig, *, dist: DistContext | None = None, progress:
         state.step = int(payload["step"])
         state.best_val_loss = payload["best_val_loss"]
         state.last_val_loss = payload["extra"].get("last_val_loss")
+        state.best_success = payload["extra"].get("best_success")
+    ema = EMAWeights(policy, cfg.ema) if cfg.ema is not None else None
+    if ema is not None and payload is not None:
+        if payload.get("ema") is None:
+            raise RunFolderError(f"{out / 'last.pt'} was trained without train.ema: resume it with train.ema=null")
+        ema.load_model_state(payload["ema"], payload["extra"].get("ema_updates", 0))
+    scheduler = build_scheduler(optimizer, cfg, steps, state.step)
     generator = torch.Generator().manual_seed(derive_seed(cfg.seed, "batches", dist.rank))
     feed = DatasetFeed(
         dataset,
@@ -198,7 +226,15 @@ def assemble(recipe: RecipeConfig, *, dist: DistContext | None = None, progress:
         channels_last=cfg.channels_last,
         step=state.step,
     )
-    stepper = TrainStepper(optimizer, device=dist.device, amp=cfg.amp, grad_clip=cfg.grad_clip, dist=dist)
+    stepper = TrainStepper(
+        optimizer,
+        device=dist.device,
+        amp=cfg.amp,
+        grad_clip=cfg.grad_clip,
+        dist=dist,
+        grad_method=cfg.grad_method,
+        cosine_every=cfg.grad_cosine_every,
+    )
     trainer = Trainer(
         collector=feed,  # type: ignore[arg-type]  # the Trainer duck-types its collector
         total_frames=steps * feed.frames_per_batch,
@@ -215,9 +251,13 @@ def assemble(recipe: RecipeConfig, *, dist: DistContext | None = None, progress:
 
     extra: dict = {}
     loggers = _make_loggers(recipe, out, dist, payload, state.step, extra) if dist.is_main else []
-    run = TrainingRun(recipe, out, dist, dataset, policy, loss, optimizer, feed, trainer, state, loggers)
+    run = TrainingRun(recipe, out, dist, dataset, policy, loss, optimizer, feed, trainer, state, loggers, ema=ema)
     writer = CheckpointWriter(run, stats, extra)
     StepCounter(state).register(trainer)
+    if ema is not None:
+        UpdateEMA(ema).register(trainer)
+    if scheduler is not None:
+        LRSchedulerHook(scheduler, interval="optim").register(trainer)
     samples_per_step = feed.frames_per_batch * dist.world_size
     LogMetrics(loggers, cfg.log_every, state, feed, optimizer, samples_per_step).register(trainer)
     if dist.is_main and progress:
@@ -236,18 +276,19 @@ def assemble(recipe: RecipeConfig, *, dist: DistContext | None = None, progress:
         loggers=loggers,
         amp=cfg.amp,
         on_best=lambda: writer("best.pt"),
+        weights=ema.applied if ema is not None else contextlib.nullcontext,
     ).register(trainer)
-    SaveCheckpoints(state, cfg.ckpt_every, writer).register(trainer)
-    if dist.is_main and cfg.eval_every > 0:
+    if dist.is_main and cfg.eval_every > 0:  # before last.pt, so a resume point knows the latest best success
         EvaluateRollouts(
             state,
             cfg.eval_every,
-            lambda path: save_checkpoint(path, recipe=recipe, policy=policy, stats=stats, step=state.step),
+            writer.snapshot,
             out,
             episodes=cfg.eval_episodes,
             max_steps=cfg.eval_max_steps,
             loggers=loggers,
         ).register(trainer)
+    SaveCheckpoints(state, cfg.ckpt_every, writer).register(trainer)
 
     if payload is not None:
         rngs = payload["rng"]
@@ -270,18 +311,63 @@ def assemble(recipe: RecipeConfig, *, dist: DistContext | None = None, progress:
 
 # -- pieces ----------------------------------------------------------------------------------------------------
 def _resume_payload(recipe: RecipeConfig, out: Path) -> dict | None:
+    """Open the run folder: the resume checkpoint's payload, or None for a new run (which starts clean).
+
+    Leftovers of interrupted writes are swept first. A folder whose run was killed before its first
+    ``last.pt`` holds metrics but no resume point: ``resume=true`` starts it over and discards those files
+    (never a mix of old and new rows); without ``resume`` it is refused. Resuming with changed optimisation
+    settings is refused with the list of differences (the record must say what was trained).
+    """
+    removed = sweep_temp_files(out, extra=(".rollout_snapshot.pt",))
+    if removed:
+        log.info("removed %d leftover temporary file(s) of an interrupted write in %s", len(removed), out)
     last = out / "last.pt"
-    if not recipe.resume:
-        if last.exists():
+    if last.exists():
+        if not recipe.resume:
             raise RunFolderError(
                 f"run folder {out} already holds last.pt; continue it with resume=true, "
                 "or train into another folder with out=<folder>"
             )
-        return None
-    if not last.exists():
+        payload = read_checkpoint(last)
+        changed = optimisation_changes(payload["recipe"].get("train", {}), to_dict(recipe)["train"])
+        if changed:
+            raise RunFolderError(
+                f"resume=true with changed optimisation settings ({'; '.join(changed)}): resume with the "
+                f"run's own values (see {out / 'config.yaml'}), or train into a new out= folder"
+            )
+        return payload
+    stale = [out / n for n in ("metrics", "eval", "best.pt", "best_success.pt") if (out / n).exists()]
+    if stale:
+        if not recipe.resume:
+            raise RunFolderError(
+                f"run folder {out} holds files of a run that stopped before its first checkpoint "
+                f"({', '.join(p.name for p in stale)}); resume=true starts it over (discarding them), "
+                "or train into another folder with out=<folder>"
+            )
+        log.warning("%s has no last.pt: starting the run over and discarding %s", out, [p.name for p in stale])
+        for p in stale:
+            shutil.rmtree(p) if p.is_dir() else p.unlink()
+    elif recipe.resume:
         log.info("resume=true but %s has no last.pt: starting a new run", out)
-        return None
-    return read_checkpoint(last)
+    return None
+
+
+OPTIMISATION_FIELDS = ("lr", "lr_backbone", "weight_decay", "batch_size", "grad_clip", "lr_schedule",
+                       "warmup_steps", "lr_min_ratio", "ema", "grad_method", "seed", "amp")  # fmt: skip
+"""``train.*`` fields a resumed run must keep: the restored optimiser, schedule and streams embody them."""
+
+
+def optimisation_changes(saved: dict, current: dict) -> list[str]:
+    """``train.<field>: saved -> current`` for every optimisation setting that differs (steps too when the
+    schedule depends on them: a cosine decay is laid out over the run's length)."""
+    fields = list(OPTIMISATION_FIELDS)
+    if current.get("lr_schedule") == "cosine":
+        fields += ["steps", "epochs"]
+    return [
+        f"train.{name}: {saved.get(name)!r} -> {current.get(name)!r}"
+        for name in fields
+        if name in saved and saved.get(name) != current.get(name)
+    ]
 
 
 def _resume_fix(recipe: RecipeConfig, payload: dict, out: Path) -> str:

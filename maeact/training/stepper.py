@@ -44,7 +44,13 @@ class TrainStepper(OptimizationStepper):
         amp: bool = False,
         grad_clip: float | None = None,
         dist: DistContext | None = None,
+        grad_method: str = "sum",
+        cosine_every: int = 0,
     ) -> None:
+        if grad_method not in ("sum", "pcgrad"):
+            raise ValueError(f"grad_method must be sum|pcgrad, got {grad_method!r}")
+        self.grad_method = grad_method
+        self.cosine_every = cosine_every
         self.optimizer = optimizer
         self.device_type = device.type
         self.amp = amp
@@ -53,16 +59,32 @@ class TrainStepper(OptimizationStepper):
         self.params = [p for group in optimizer.param_groups for p in group["params"]]
         self.steps_done = 0
 
+    def _needs_task_grads(self) -> bool:
+        if self.grad_method == "pcgrad":
+            return True
+        return self.cosine_every > 0 and (self.steps_done + 1) % self.cosine_every == 0
+
     def step(self, trainer: Trainer, sub_batch: TensorDictBase) -> TensorDictBase:
-        with torch.autocast(self.device_type, dtype=torch.bfloat16, enabled=self.amp):
-            losses = trainer.compute_loss(sub_batch)
+        per_task = self._needs_task_grads()
+        loss_module = trainer.loss_module
+        loss_module.per_task = per_task
+        try:
+            with torch.autocast(self.device_type, dtype=torch.bfloat16, enabled=self.amp):
+                losses = trainer.compute_loss(sub_batch)
+        finally:
+            loss_module.per_task = False
+        task_losses = losses.pop("task_losses") if per_task else None
         loss = sum(value for key, value in losses.items() if key.startswith("loss"))
         if not torch.isfinite(loss).item():
             raise RuntimeError(
                 f"the training loss is {loss.item()} at step {self.steps_done + 1} "
                 f"({_loss_terms(losses)}); lower train.lr or set train.grad_clip"
             )
-        loss.backward()
+        cosine = None
+        if task_losses is None:
+            loss.backward()
+        else:
+            cosine = self._task_backward(loss, task_losses)
         self.dist.average_gradients(self.params)
         grads = [p.grad for p in self.params if p.grad is not None]
         grad_norm = torch.nn.utils.get_total_norm(grads) if grads else torch.zeros(())
@@ -73,7 +95,42 @@ class TrainStepper(OptimizationStepper):
         self.steps_done += 1
         out = losses.detach()
         out["grad_norm"] = grad_norm.detach()
+        if cosine is not None:
+            out["grad_cosine"] = cosine
         return out
+
+    def _task_backward(self, loss: torch.Tensor, task_losses: torch.Tensor) -> torch.Tensor:
+        """Gradients from the tasks' losses one by one; their mean pairwise cosine is returned.
+
+        ``sum``: ``loss.backward()`` as usual (the per-task gradients only feed the cosine). ``pcgrad``: each
+        task's gradient drops its component along every other task's gradient it conflicts with (negative dot
+        product; other tasks in random order), the projected gradients are summed, and the cross-task part of
+        the loss (``loss - sum(task_losses)``, e.g. symKL) adds its own gradient unchanged.
+        """
+        params = [p for p in self.params if p.requires_grad]
+        grads = []
+        for t in range(task_losses.numel()):
+            g = torch.autograd.grad(task_losses[t], params, retain_graph=True, allow_unused=True)
+            grads.append(
+                torch.cat(
+                    [(x if x is not None else torch.zeros_like(p)).reshape(-1) for x, p in zip(g, params, strict=True)]
+                )
+            )
+        cosine = _mean_pairwise_cosine(grads)
+        if self.grad_method == "sum":
+            loss.backward()
+            return cosine
+        combined = pcgrad(grads)
+        cross = loss - task_losses.sum()
+        if cross.requires_grad:
+            cross.backward()
+        offset = 0
+        for p in params:
+            n = p.numel()
+            g = combined[offset : offset + n].view_as(p)
+            p.grad = g.clone() if p.grad is None else p.grad.add_(g)
+            offset += n
+        return cosine
 
     def state_dict(self) -> dict[str, Any]:
         return {"optimizer": self.optimizer.state_dict(), "steps_done": self.steps_done}
@@ -81,6 +138,37 @@ class TrainStepper(OptimizationStepper):
     def load_state_dict(self, state_dict: dict[str, Any]) -> None:
         self.optimizer.load_state_dict(state_dict["optimizer"])
         self.steps_done = int(state_dict.get("steps_done", 0))
+
+
+def pcgrad(grads: list[torch.Tensor], generator: torch.Generator | None = None) -> torch.Tensor:
+    """PCGrad (Yu et al., 2020): project each task's flat gradient off the others it conflicts with, then sum.
+
+    Examples:
+        >>> import torch
+        >>> pcgrad([torch.tensor([1.0, 0.0]), torch.tensor([-1.0, 1.0])]).tolist()
+        [0.5, 1.5]
+    """
+    projected = []
+    for i, g in enumerate(grads):
+        g = g.clone()
+        others = [j for j in range(len(grads)) if j != i]
+        order = torch.randperm(len(others), generator=generator).tolist() if len(others) > 1 else range(len(others))
+        for k in order:
+            h = grads[others[k]]
+            dot = torch.dot(g, h)
+            if dot < 0:
+                g -= dot / h.pow(2).sum().clamp_min(1e-20) * h
+        projected.append(g)
+    return torch.stack(projected).sum(0)
+
+
+def _mean_pairwise_cosine(grads: list[torch.Tensor]) -> torch.Tensor:
+    values = [
+        torch.nn.functional.cosine_similarity(grads[i], grads[j], dim=0)
+        for i in range(len(grads))
+        for j in range(i + 1, len(grads))
+    ]
+    return torch.stack(values).mean().detach() if values else torch.full((), float("nan"))
 
 
 def _loss_terms(losses: TensorDict) -> str:

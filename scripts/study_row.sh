@@ -1,0 +1,33 @@
+#!/usr/bin/env bash
+# One row x training seed of the second CPU study (issue 9), from one command:
+#
+#   bash scripts/study_row.sh <recipe> <train seed> [key=value ...]
+#   e.g. bash scripts/study_row.sh study/act_unified_d256 0
+#
+# 1. `maeact train` (resumable: rerun after an interruption continues from last.pt), with selection rollouts
+#    on the SELECTION seeds every train.eval_every steps, which keep best_success.pt;
+# 2. `maeact eval` of best_success.pt on the REPORTED seeds (disjoint from the selection ones): 50 episodes x
+#    2 seeds = 100 episodes per task, with and without temporal ensemble;
+# 3. copies eval.json, table.md, config.yaml, the metrics CSVs (training, validation and selection-rollout
+#    curves) and the wall times into results/cpu-study-2/<recipe name>/seed<k>/ (no checkpoints in git).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+recipe=$1; seed=$2; shift 2
+BIN=.venv/bin
+name=${recipe#study/}
+run="runs/cpu-study-2/$name/seed$seed"
+dest="results/cpu-study-2/$name/seed$seed"
+mkdir -p "$dest"
+export OMP_NUM_THREADS=1 MKL_NUM_THREADS=1  # one core per job; two jobs side by side on 2 cores
+t0=$(date +%s)
+resume=false; [ -f "$run/last.pt" ] && resume=true
+$BIN/maeact train recipe="$recipe" out="$run" train.seed="$seed" train.num_threads=1 resume=$resume "$@"
+t1=$(date +%s)
+$BIN/maeact eval --ckpt "$run/best_success.pt" --episodes 50 --seeds 2 --temporal-ensemble both --workers 1 \
+  --out "$run/eval"
+t2=$(date +%s)
+cp "$run/eval/eval.json" "$run/eval/table.md" "$run/config.yaml" "$dest/"
+rm -rf "$dest/metrics"; cp -r "$run/metrics/scalars" "$dest/metrics"
+printf 'recipe %s\nseed %s\noverrides %s\ntrain_s %d\neval_s %d\ncommand bash scripts/study_row.sh %s %s %s\n' \
+  "$recipe" "$seed" "$*" $((t1 - t0)) $((t2 - t1)) "$recipe" "$seed" "$*" > "$dest/timing.txt"
+echo "$recipe seed $seed: train $((t1 - t0)) s, eval $((t2 - t1)) s"
