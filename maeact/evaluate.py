@@ -233,7 +233,8 @@ def evaluate(
     ckpt = str(Path(ckpt))
     if not Path(ckpt).is_file():
         raise FileNotFoundError(f"checkpoint {ckpt} does not exist; train one with `maeact train recipe=...`")
-    recipe = recipe_from_dict(read_checkpoint(ckpt)["recipe"])
+    payload = read_checkpoint(ckpt)
+    recipe = recipe_from_dict(payload["recipe"])
     tasks = list(tasks or recipe.data.tasks)
     for t in tasks:
         get_task(t)
@@ -274,6 +275,9 @@ def evaluate(
             torch.set_num_threads(threads)
     bar.close()
     report = _report(ckpt, recipe, tasks, modes, seed_list, episodes, results, max_steps)
+    report["checkpoint_step"] = int(payload["step"])
+    report["weights"] = "ema" if payload.get("ema") is not None else "raw"
+    del payload
     out.mkdir(parents=True, exist_ok=True)
     recorded = [r for r in results if r.frames is not None]
     if recorded:
