@@ -26,6 +26,14 @@ def _image_size(text: str) -> tuple[int, int]:
     return h, w
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with the project's one-line errors: ``error: <what>; see `maeact <cmd> --help` ``."""
+
+    def error(self, message: str):  # type: ignore[override]
+        print(f"error: {message}; see `{self.prog} --help`", file=sys.stderr)
+        raise SystemExit(2)
+
+
 def _at_least(low: int) -> Callable[[str], int]:
     """An argparse type: an integer >= ``low`` (a count of 0 or -1 is a usage error, not an empty run)."""
 
@@ -250,10 +258,10 @@ COMMANDS: Sequence[Callable] = (_add_collect, _add_info, _add_train, _add_eval, 
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="maeact", description="Multi-task bimanual imitation learning (MAE-ACT).")
+    parser = _Parser(prog="maeact", description="Multi-task bimanual imitation learning (MAE-ACT).")
     parser.add_argument("--version", action="version", version=f"maeact {__version__}")
     parser.add_argument("-v", "--verbose", action="store_true", help="debug logging and full tracebacks")
-    sub = parser.add_subparsers(dest="command", required=True)
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     for add in COMMANDS:
         add(sub)
     return parser

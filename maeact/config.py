@@ -16,7 +16,7 @@ from typing import Any
 from omegaconf import DictConfig, ListConfig, OmegaConf
 from omegaconf.errors import ConfigKeyError, ValidationError
 
-from maeact.losses.config import LossConfig
+from maeact.losses.config import LossConfig, validate_loss_config
 from maeact.modules.config import ModelConfig
 
 RECIPES_DIR = Path(__file__).resolve().parent.parent / "recipes"
@@ -255,6 +255,10 @@ def validate(recipe: RecipeConfig) -> None:
     if recipe.logger not in ("csv", "wandb"):
         raise RecipeError(f"logger must be csv|wandb, got {recipe.logger!r}")
     _validate_train(recipe.train)
+    try:  # the loss too, before any dataset cache is built
+        validate_loss_config(recipe.loss, len(recipe.data.tasks))
+    except ValueError as e:
+        raise RecipeError(str(e)) from None
     if recipe.model.num_tasks < 2 and recipe.model.has_prototype:
         raise RecipeError("a task prototype (model.queries expert|mixture or model.heads task) needs >= 2 data.tasks")
 

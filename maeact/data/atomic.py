@@ -5,10 +5,14 @@ from __future__ import annotations
 import json
 import os
 import tempfile
+import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
+
+_SLOW_WRITE_S = float(os.environ.get("MAEACT_TEST_SLOW_WRITE_S", "0") or 0)
+"""Seconds every atomic write waits before its rename: only the reliability tests set it."""
 
 
 @contextmanager
@@ -24,6 +28,8 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
     tmp_path.chmod(0o666 & ~umask)  # mkstemp makes it private; the final file gets the usual permissions
     try:
         yield tmp_path
+        if _SLOW_WRITE_S:  # test hook: widen the window in which a kill lands inside the write
+            time.sleep(_SLOW_WRITE_S)
         os.replace(tmp_path, path)
     finally:
         tmp_path.unlink(missing_ok=True)

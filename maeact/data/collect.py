@@ -23,7 +23,7 @@ import mujoco
 from tqdm.auto import tqdm
 
 import maeact
-from maeact.data.atomic import write_json
+from maeact.data.atomic import sweep_temp_files, write_json
 from maeact.data.hdf5 import EpisodeFileError, episode_path, read_episode, write_episode
 from maeact.data.scripted_episode import ScriptedDemo
 from maeact.envs.tasks import get_task
@@ -211,6 +211,7 @@ def collect(
     if out.exists() and not out.is_dir():
         raise CollectError(f"--out {out} is a file, not a folder: name a folder (e.g. data/sim_{task}_scripted)")
     out.mkdir(parents=True, exist_ok=True)
+    sweep_temp_files(out)  # what a killed run's interrupted writes left
     size = (int(image_size[0]), int(image_size[1]))
     settings = CollectSettings(task, int(seed), size, tuple(cameras), shadows, compression)
     attempts = _load_meta(out, settings)

@@ -1,0 +1,285 @@
+"""The standing reliability suite (issue 12): kill -9 and resume, interrupted collection, and every bad input.
+
+Each case runs the real command line in a subprocess, as a user would: a kill lands at a random point or, with
+the ``MAEACT_TEST_SLOW_WRITE_S`` hook slowing every atomic write, inside a checkpoint write; bad inputs must exit
+with status 2 and a single ``error:`` line, never a traceback. The suite prints what it measured (``-s``).
+"""
+
+from __future__ import annotations
+
+import os
+import random
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+import torch
+
+from maeact.checkpoint import read_checkpoint
+
+from .conftest import TINY_MAE_ACT
+
+MAEACT = [sys.executable, "-m", "maeact.cli"]
+TRAIN = [*TINY_MAE_ACT, "train.device=cpu", "train.num_threads=1", "train.log_every=1", "train.val_batches=1",
+         "train.lr=1e-3", "train.steps=24", "train.ckpt_every=4", "train.val_every=4"]  # fmt: skip
+
+
+def _env(slow_write_s: float = 0.0) -> dict[str, str]:
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "PYTHONWARNINGS": "ignore"}
+    if slow_write_s:
+        env["MAEACT_TEST_SLOW_WRITE_S"] = str(slow_write_s)
+    return env
+
+
+def _train_cmd(root: Path, cache: Path, out: Path, *extra: str) -> list[str]:
+    return [
+        *MAEACT,
+        "train",
+        "recipe=mini/mae_act_ukh",
+        *TRAIN,
+        f"data.root={root}",
+        f"data.cache_dir={cache}",
+        f"out={out}",
+        *extra,
+    ]
+
+
+def _kill_when(cmd: list[str], ready, *, env: dict, timeout: float = 120.0) -> None:
+    """Start ``cmd``, SIGKILL it as soon as ``ready()`` holds (it must not finish first)."""
+    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + timeout
+    try:
+        while not ready():
+            assert proc.poll() is None, f"{cmd[3]} finished before the kill point"
+            assert time.monotonic() < deadline, "kill point never reached"
+            time.sleep(0.02)
+        proc.send_signal(signal.SIGKILL)
+    finally:
+        proc.wait()
+
+
+TIMING = ("samples_per_s.csv", "data_wait_share.csv")
+
+
+def _csv_rows(out: Path) -> dict[str, list[str]]:
+    """Every metrics row; wall-clock metrics by step only (their values are timings)."""
+    folder = out / "metrics" / "scalars"
+    rows = {}
+    for p in sorted(folder.rglob("*.csv")):
+        lines = p.read_text().splitlines()
+        rows[str(p.relative_to(folder))] = [ln.split(",")[0] for ln in lines] if p.name in TIMING else lines
+    return rows
+
+
+def test_training_killed_anywhere_resumes_to_identical_parameters(tiny_dataset_root, tmp_path):
+    cache = tmp_path / "cache"
+    whole = tmp_path / "whole"
+    subprocess.run(_train_cmd(tiny_dataset_root, cache, whole), env=_env(), check=True, capture_output=True)
+    split = tmp_path / "split"
+    cmd = _train_cmd(tiny_dataset_root, cache, split, "resume=true")
+    # 1: inside the very first checkpoint write (no last.pt yet): the next start must begin anew, cleanly
+    _kill_when(cmd, lambda: any(split.glob(".last.pt.*.tmp")), env=_env(slow_write_s=1.0))
+    assert not (split / "last.pt").exists() and any(split.glob(".*.tmp"))
+    # 2 and 3: at a random point after a resume point exists, and inside a later checkpoint write
+    rng = random.Random(0)
+    delay = rng.uniform(0.0, 2.0)
+    marks: list[float] = []
+
+    def random_point() -> bool:
+        if (split / "last.pt").exists() and not marks:
+            marks.append(time.monotonic())
+        return bool(marks) and time.monotonic() - marks[0] > delay
+
+    _kill_when(cmd, random_point, env=_env(slow_write_s=0.2))
+    step_at_kill = read_checkpoint(split / "last.pt")["step"]
+    _kill_when(cmd, lambda: any(split.glob(".last.pt.*.tmp")), env=_env(slow_write_s=1.0))
+    done = subprocess.run(cmd, env=_env(), capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr[-2000:]
+    print(f"\nkills survived: 3 (first inside the first checkpoint write; then {delay:.2f} s after a resume point "
+          f"existed, last.pt at step {step_at_kill}; then inside a later write)")  # fmt: skip
+
+    a, b = read_checkpoint(whole / "last.pt"), read_checkpoint(split / "last.pt")
+    assert a["step"] == b["step"] == 24
+    for key in a["model"]:
+        assert torch.equal(a["model"][key], b["model"][key]), key
+    for sa, sb in zip(a["optimizer"]["state"].values(), b["optimizer"]["state"].values(), strict=True):
+        assert all(torch.equal(sa[k], sb[k]) for k in sa)
+    assert a["rng"][0]["torch"].equal(b["rng"][0]["torch"])
+    assert _csv_rows(whole) == _csv_rows(split)  # no duplicated or missing step rows
+    assert not list(split.glob(".*.tmp"))
+    print("parameters, optimiser state, RNG state and every metrics row identical to the uninterrupted run")
+
+
+def test_interrupted_collection_resumes_to_identical_files(tmp_path):
+    args = ["collect", "--task", "transfer_cube", "--episodes", "3", "--image-size", "24x32", "--no-shadows"]
+    whole, split = tmp_path / "whole", tmp_path / "split"
+    subprocess.run([*MAEACT, *args, "--out", str(whole)], env=_env(), check=True, capture_output=True)
+    cmd = [*MAEACT, *args, "--out", str(split)]
+    _kill_when(cmd, lambda: any(split.glob(".episode_1.hdf5.*.tmp")), env=_env(slow_write_s=1.0))
+    assert (split / "episode_0.hdf5").is_file() and not (split / "episode_1.hdf5").exists()
+    subprocess.run(cmd, env=_env(), check=True, capture_output=True)
+    names = sorted(p.name for p in whole.glob("episode_*.hdf5"))
+    assert names == sorted(p.name for p in split.glob("episode_*.hdf5")) and len(names) == 3
+    for name in names:
+        assert (whole / name).read_bytes() == (split / name).read_bytes(), name
+    assert not list(split.glob(".*.tmp"))
+    print("\ncollection killed inside an episode write, resumed: 3 episode files byte-identical")
+
+
+# -- bad inputs ------------------------------------------------------------------------------------------------
+def _copy_episodes(src: Path, dst: Path, edit=None) -> Path:
+    """A copy of the tiny dataset root; ``edit(insertion_episode_0_path)`` damages one file."""
+    shutil.copytree(src, dst, ignore=shutil.ignore_patterns(".cache"))
+    target = dst / "sim_insertion_scripted" / "episode_0.hdf5"
+    if edit is not None:
+        edit(target)
+    return dst
+
+
+def _truncate(path: Path) -> None:
+    data = path.read_bytes()
+    path.write_bytes(data[: len(data) // 3])
+
+
+def _random_bytes(path: Path) -> None:
+    path.write_bytes(np.random.default_rng(0).bytes(4096))
+
+
+def _nan_action(path: Path) -> None:
+    with h5py.File(path, "r+") as f:
+        action = f["action"][()]
+        action[7, 3] = np.nan
+        f["action"][...] = action
+
+
+def _short_qpos(path: Path) -> None:
+    with h5py.File(path, "r+") as f:
+        qpos = f["observations/qpos"][()][:, :13]
+        del f["observations/qpos"]
+        f["observations/qpos"] = qpos
+
+
+@pytest.fixture(scope="module")
+def bad_inputs(tiny_dataset_root, tmp_path_factory):
+    """(name, argv, expected message fragment, files that must not be left) for every bad input."""
+    tmp = tmp_path_factory.mktemp("bad")
+    root = tiny_dataset_root
+    ckpt = tmp / "good" / "last.pt"
+    subprocess.run(_train_cmd(root, tmp / "cache", ckpt.parent, "train.steps=2", "train.ckpt_every=2"),
+                   env=_env(), check=True, capture_output=True)  # fmt: skip
+    (tmp / "truncated.pt").write_bytes(ckpt.read_bytes()[:5000])
+    (tmp / "random.pt").write_bytes(np.random.default_rng(1).bytes(5000))
+    (tmp / "syntax.yaml").write_text("model: {hidden_dim: 64\n")
+    (tmp / "afile").write_text("not a folder")
+    edits = {"truncated": _truncate, "random": _random_bytes, "nan": _nan_action, "shape": _short_qpos}
+    roots = {name: _copy_episodes(root, tmp / name, edit) for name, edit in edits.items()}
+    train = ["train", "recipe=mini/act_unified", "train.device=cpu"]
+    cases = [
+        ("unknown recipe", ["train", "recipe=mini/nope"], "recipe 'mini/nope' not found"),
+        ("YAML syntax error", ["train", f"recipe={tmp / 'syntax.yaml'}"], "is not valid YAML"),
+        ("wrong type", [*train, "train.lr=fast"], "bad value for 'train.lr'"),
+        ("unknown key", [*train, "train.bach_size=4"], "did you mean 'train.batch_size'"),
+        ("unknown task in recipe", [*train, "data.tasks=[stack]"], "unknown task 'stack'"),
+        ("ckpt_every 0", [*train, "train.ckpt_every=0"], "train.ckpt_every must be >= 1"),
+        (
+            "bad loss key before any cache",
+            [*train, f"data.root={tmp / 'none'}", "loss.kl_weight=-1"],
+            "loss.kl_weight must be a finite number >= 0",
+        ),
+        ("missing dataset", [*train, f"data.root={tmp / 'none'}"], "does not exist; collect it"),
+        *[
+            (
+                f"{name} episode",
+                [*train, f"data.root={r}", f"data.cache_dir={tmp / ('cache_' + name)}", "model.observation=state"],
+                msg,
+            )
+            for name, r, msg in [
+                ("truncated", roots["truncated"], "truncated or corrupt"),
+                ("random-bytes", roots["random"], "cannot be opened as HDF5"),
+                ("NaN", roots["nan"], "non-finite values (first at step 7)"),
+                ("wrong-shape", roots["shape"], "has shape ("),
+            ]
+        ],
+        (
+            "resume with changed lr",
+            [
+                "train",
+                "recipe=mini/mae_act_ukh",
+                *TRAIN,
+                f"data.root={root}",
+                f"data.cache_dir={tmp / 'cache'}",
+                f"out={ckpt.parent}",
+                "train.steps=2",
+                "train.ckpt_every=2",
+                "resume=true",
+                "train.lr=5e-4",
+            ],
+            "changed optimisation settings (train.lr: 0.001 -> 0.0005)",
+        ),
+        (
+            "existing run without resume",
+            [
+                "train",
+                "recipe=mini/mae_act_ukh",
+                *TRAIN,
+                f"data.root={root}",
+                f"data.cache_dir={tmp / 'cache'}",
+                f"out={ckpt.parent}",
+            ],
+            "already holds last.pt",
+        ),
+        ("missing checkpoint", ["eval", "--ckpt", str(tmp / "missing.pt")], "does not exist"),
+        ("truncated checkpoint", ["eval", "--ckpt", str(tmp / "truncated.pt")], str(tmp / "truncated.pt")),
+        ("random-bytes checkpoint", ["eval", "--ckpt", str(tmp / "random.pt")], str(tmp / "random.pt")),
+        (
+            "episode as checkpoint",
+            ["eval", "--ckpt", str(root / "sim_insertion_scripted" / "episode_0.hdf5")],
+            "episode_0.hdf5",
+        ),
+        ("eval --episodes 0", ["eval", "--ckpt", str(ckpt), "--episodes", "0"], "--episodes: must be >= 1"),
+        ("eval --episodes -1", ["eval", "--ckpt", str(ckpt), "--episodes", "-1"], "--episodes: must be >= 1"),
+        ("eval --seeds 0", ["eval", "--ckpt", str(ckpt), "--seeds", "0"], "--seeds: must be >= 1"),
+        ("eval --workers 0", ["eval", "--ckpt", str(ckpt), "--workers", "0"], "--workers: must be >= 1"),
+        ("eval --record -1", ["eval", "--ckpt", str(ckpt), "--record", "-1"], "--record: must be >= 0"),
+        ("eval unknown task", ["eval", "--ckpt", str(ckpt), "--tasks", "stack"], "unknown task 'stack'"),
+        ("collect unknown task", ["collect", "--task", "stack"], "unknown task 'stack'"),
+        ("collect unknown camera", ["collect", "--task", "insertion", "--cameras", "side"], "unknown camera"),
+        ("collect --workers 0", ["collect", "--task", "insertion", "--workers", "0"], "--workers: must be >= 1"),
+        (
+            "collect --out a file",
+            ["collect", "--task", "insertion", "--episodes", "1", "--out", str(tmp / "afile")],
+            "is a file, not a folder",
+        ),
+        ("view missing folder", ["view", str(tmp / "none")], "does not exist"),
+        ("unknown command", ["fly"], "invalid choice: 'fly'"),
+    ]
+    return cases, tmp
+
+
+def _run_case(case) -> tuple[str, subprocess.CompletedProcess]:
+    name, argv, _ = case
+    return name, subprocess.run([*MAEACT, *argv], env=_env(), capture_output=True, text=True, timeout=300)
+
+
+def test_every_bad_input_is_one_clean_line(bad_inputs):
+    cases, tmp = bad_inputs
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        outcomes = dict(pool.map(_run_case, cases))
+    failures = []
+    for name, _argv, fragment in cases:
+        proc = outcomes[name]
+        errors = [line for line in proc.stderr.splitlines() if line.startswith("error:")]
+        clean = proc.returncode == 2 and len(errors) == 1 and "Traceback" not in proc.stderr
+        if not clean or fragment not in errors[0]:
+            failures.append(f"{name}: rc={proc.returncode} stderr={proc.stderr.strip()[-400:]!r}")
+    print(f"\nbad inputs tried: {len(cases)}, clean one-line errors: {len(cases) - len(failures)}")
+    assert not failures, "\n".join(failures)
+    for name in ("truncated", "random", "nan", "shape"):
+        assert not list((tmp / f"cache_{name}").glob("*.building")), f"{name}: a failed cache build left files"
