@@ -285,6 +285,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         message = e.args[0] if isinstance(e, KeyError) and e.args else e
         print(f"error: {message}", file=sys.stderr)
         return 2
+    except BrokenPipeError:  # e.g. `maeact train --list | head`
+        sys.stderr.close()
+        return 0
     except KeyboardInterrupt:
         print(
             "interrupted; finished episode files and checkpoints are kept (run again to resume)",

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import difflib
 from dataclasses import dataclass, field
+from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -19,7 +20,9 @@ from omegaconf.errors import ConfigKeyError, ValidationError
 from maeact.losses.config import LossConfig, validate_loss_config
 from maeact.modules.config import ModelConfig
 
-RECIPES_DIR = Path(__file__).resolve().parent.parent / "recipes"
+RECIPES_DIR = Path(str(resources.files("maeact") / "recipes"))
+"""The shipped recipes: package data (``maeact/recipes``, also the repository's top-level ``recipes`` link), so
+an installed wheel finds them from any folder."""
 
 
 class RecipeError(ValueError):

@@ -1,0 +1,35 @@
+"""An installed wheel (not the editable checkout) ships the recipes and finds them from any folder."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.mark.slow
+def test_wheel_ships_the_recipes(tmp_path):
+    wheels = tmp_path / "wheels"
+    subprocess.run([sys.executable, "-m", "pip", "wheel", str(ROOT), "--no-deps", "--no-build-isolation", "-q",
+                    "-w", str(wheels)], check=True, capture_output=True, cwd=tmp_path)  # fmt: skip
+    (wheel,) = wheels.glob("maeact-*.whl")
+    target = tmp_path / "site"
+    subprocess.run([sys.executable, "-m", "pip", "install", "--no-deps", "-q", "--target", str(target), str(wheel)],
+                   check=True, capture_output=True)  # fmt: skip
+    code = (
+        "import maeact, maeact.config as c; from maeact.train import list_recipes; "
+        "print(maeact.__file__); print(c.RECIPES_DIR); print(len(list_recipes())); "
+        "print(c.load_recipe('study/mae_act_ukh_d256').model.hidden_dim)"
+    )
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    out = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True, cwd=elsewhere,
+                         env={"PYTHONPATH": str(target), "PATH": "/usr/bin:/bin"})  # fmt: skip
+    package, recipes, count, hidden = out.stdout.split()
+    assert package.startswith(str(target)) and recipes.startswith(str(target))
+    shipped = [p for p in (ROOT / "recipes").rglob("*.yaml") if not any(s.startswith("_") for s in p.parts[-2:])]
+    assert int(count) == len(shipped) and hidden == "256"
