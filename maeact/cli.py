@@ -152,6 +152,13 @@ def _add_eval(sub) -> None:
         help="use the selection seeds (50000, 150000, ...) that training-time rollouts pick checkpoints on, "
         "instead of the reported evaluation seeds (100000, 200000, ...)",
     )
+    p.add_argument(
+        "--shard",
+        type=_shard,
+        default=None,
+        help="i/n: run only the i-th of n deterministic slices of the episodes (0-based; combine the n outputs "
+        "with `maeact eval-merge`)",
+    )
     p.add_argument("--temporal-ensemble", choices=["on", "off", "both"], default="both")
     p.add_argument("--workers", type=_at_least(1), default=1, help="worker processes (results do not depend on it)")
     p.add_argument(
@@ -178,11 +185,51 @@ def _run_eval(args: argparse.Namespace) -> None:
         render_size=args.render_size,
         max_steps=args.max_steps,
         seed_base=SELECTION_SEED_BASE if args.selection_seeds else EVAL_SEED_BASE,
+        shard=args.shard,
     )
     print(results_table([report]))
     print(f"results: {report['out']}/eval.json")
     if "recording" in report:
         print(f"recording: {report['recording']}  (open it with `rerun {report['recording']}`)")
+
+
+def _shard(text: str) -> tuple[int, int]:
+    try:
+        i, n = (int(v) for v in text.split("/"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected i/n such as 0/4, got {text!r}") from None
+    if n < 1 or not 0 <= i < n:
+        raise argparse.ArgumentTypeError(f"need 0 <= i < n, got {text!r}")
+    return i, n
+
+
+def _add_eval_merge(sub) -> None:
+    p = sub.add_parser("eval-merge", help="combine the eval.json files of `maeact eval --shard i/n` runs")
+    p.add_argument("reports", nargs="+", type=Path, help="the shards' eval.json files (or their folders)")
+    p.add_argument("--out", type=Path, required=True, help="output folder for the merged eval.json + table.md")
+    p.set_defaults(func=_run_eval_merge)
+
+
+def _run_eval_merge(args: argparse.Namespace) -> None:
+    import json
+
+    from maeact.data.atomic import write_json
+    from maeact.evaluate import merge_reports, results_table
+
+    reports = []
+    for path in args.reports:
+        path = path / "eval.json" if path.is_dir() else path
+        try:
+            reports.append(json.loads(path.read_text()))
+        except (OSError, ValueError) as e:
+            raise ValueError(f"{path}: not a readable eval.json ({e.__class__.__name__})") from None
+    merged = merge_reports(reports)
+    args.out.mkdir(parents=True, exist_ok=True)
+    write_json(args.out / "eval.json", merged)
+    table = results_table([merged])
+    (args.out / "table.md").write_text(table + "\n")
+    print(table)
+    print(f"results: {args.out}/eval.json ({merged['merged_from']} shards, {len(merged['episodes'])} episodes)")
 
 
 # -- view ----------------------------------------------------------------------------------------------------
@@ -254,7 +301,9 @@ def _run_quickstart(args: argparse.Namespace) -> None:
 
 
 # -- entry point -----------------------------------------------------------------------------------------------
-COMMANDS: Sequence[Callable] = (_add_collect, _add_info, _add_train, _add_eval, _add_view, _add_quickstart)
+COMMANDS: Sequence[Callable] = (
+    _add_collect, _add_info, _add_train, _add_eval, _add_eval_merge, _add_view, _add_quickstart
+)  # fmt: skip
 
 
 def build_parser() -> argparse.ArgumentParser:

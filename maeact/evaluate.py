@@ -223,9 +223,12 @@ def evaluate(
     max_steps: int | None = None,
     progress: bool = True,
     seed_base: int = EVAL_SEED_BASE,
+    shard: tuple[int, int] | None = None,
 ) -> dict:
     """Evaluate a checkpoint; writes ``eval.json`` (and ``rollouts.rrd`` with ``record``) into `out`.
 
+    ``shard=(i, n)`` runs only every n-th episode job starting at the i-th (0-based), a deterministic slice of
+    the same protocol: :func:`merge_reports` of all n shards equals the unsharded run.
     Returns the results dictionary (see ``eval.json``).
     """
     from maeact.checkpoint import read_checkpoint, recipe_from_dict
@@ -257,6 +260,11 @@ def evaluate(
                 for i in range(episodes):
                     rec = te == modes[0] and s == seed_list[0] and i < record
                     jobs.append(EpisodeJob(ckpt, task, s, i, te, size, shade, max_steps, rec))
+    if shard is not None:
+        index, count = shard
+        if not 0 <= index < count:
+            raise ValueError(f"--shard must be i/n with 0 <= i < n, got {index}/{count}")
+        jobs = jobs[index::count]
     results: list[EpisodeResult] = []
     bar = tqdm(total=len(jobs), desc="evaluate", unit="ep", disable=not progress)
     if workers > 1:
@@ -276,6 +284,8 @@ def evaluate(
     bar.close()
     report = _report(ckpt, recipe, tasks, modes, seed_list, episodes, results, max_steps)
     report["checkpoint_step"] = int(payload["step"])
+    if shard is not None:
+        report["shard"] = list(shard)
     report["weights"] = "ema" if payload.get("ema") is not None else "raw"
     del payload
     out.mkdir(parents=True, exist_ok=True)
@@ -307,6 +317,46 @@ def _report(ckpt, recipe, tasks, modes, seeds, episodes, results, max_steps) -> 
         "summary": summary,
         "episodes": [{k: v for k, v in asdict(r).items() if k != "frames"} for r in results],
     }
+
+
+def merge_reports(reports: Sequence[dict]) -> dict:
+    """One report from the shards of one evaluation (``evaluate(..., shard=(i, n))`` for i < n).
+
+    The shards must share checkpoint (sha256), protocol and tasks, and together hold every episode once; the
+    summary is recomputed from the merged episodes, so it equals the unsharded run's.
+    """
+    if not reports:
+        raise ValueError("nothing to merge: give the eval.json of every shard")
+    reports = sorted(reports, key=lambda r: tuple(r.get("shard") or (0, 1)))
+    first = reports[0]
+    for key in ("checkpoint_sha256", "protocol", "name"):
+        others = {json.dumps(r.get(key), sort_keys=True) for r in reports}
+        if len(others) > 1:
+            raise ValueError(f"the shards differ in {key!r}: they are not shards of one evaluation")
+    shards = sorted(tuple(r.get("shard") or (0, 1)) for r in reports)
+    count = shards[0][1]
+    if shards != [(i, count) for i in range(count)]:
+        raise ValueError(f"need every shard of {count} exactly once, got {['/'.join(map(str, s)) for s in shards]}")
+    episodes = [e for r in reports for e in r["episodes"]]
+    keys = [(e["task"], e["temporal_ensemble"], e["seed"], e["episode"]) for e in episodes]
+    if len(set(keys)) != len(keys):
+        raise ValueError("the shards hold the same episode twice")
+    results = [EpisodeResult(**e) for e in episodes]
+    tasks = list(dict.fromkeys(e["task"] for e in episodes))
+    modes = sorted({e["temporal_ensemble"] for e in episodes}, reverse=True)
+    order = {(t, te): i for i, (t, te) in enumerate((t, te) for t in tasks for te in modes)}
+    results.sort(key=lambda r: (order[(r.task, r.temporal_ensemble)], r.seed, r.episode))
+    merged = {k: v for k, v in first.items() if k not in ("shard", "out", "recording")}
+    seeds = first["protocol"]["seeds"]
+    merged["summary"] = {}
+    for t in tasks:
+        merged["summary"][t] = {}
+        for te in modes:
+            rs = [r for r in results if r.task == t and r.temporal_ensemble == te]
+            merged["summary"][t]["te" if te else "no_te"] = _summary(rs, seeds)
+    merged["episodes"] = [{k: v for k, v in asdict(r).items() if k != "frames"} for r in results]
+    merged["merged_from"] = count
+    return merged
 
 
 def _cell(stat: dict | None, key: str, scale: float = 1.0, digits: int = 2) -> str:

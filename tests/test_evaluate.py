@@ -94,3 +94,19 @@ def test_trainer_evaluates_rollouts_every_n_steps(tiny_dataset_root, tmp_path):
         assert set(report["summary"]) == {"transfer_cube", "insertion"}
     curve = (run / "metrics" / "scalars" / "eval" / "success_insertion.csv").read_text().splitlines()
     assert [line.split(",")[0] for line in curve] == ["2", "4"]
+
+
+def test_shards_merged_equal_one_run(untrained_ckpt, tmp_path, capsys):
+    from maeact.cli import main
+
+    kwargs = {"episodes": 3, "seeds": 2, "max_steps": 8, "progress": False}
+    whole = evaluate(untrained_ckpt, out=tmp_path / "whole", **kwargs)
+    for i in range(3):
+        evaluate(untrained_ckpt, out=tmp_path / f"shard{i}", shard=(i, 3), **kwargs)
+    assert main(["eval-merge", *(str(tmp_path / f"shard{i}") for i in (2, 0, 1)), "--out", str(tmp_path / "m")]) == 0
+    merged = json.loads((tmp_path / "m" / "eval.json").read_text())
+    assert merged["episodes"] == whole["episodes"]  # same episodes, same order, same trajectory digests
+    assert merged["summary"] == whole["summary"]
+    assert (tmp_path / "m" / "table.md").read_text() == (tmp_path / "whole" / "table.md").read_text()
+    assert main(["eval-merge", str(tmp_path / "shard0"), "--out", str(tmp_path / "bad")]) == 2
+    assert "need every shard of 3 exactly once" in capsys.readouterr().err
