@@ -232,6 +232,39 @@ def _run_eval_merge(args: argparse.Namespace) -> None:
     print(f"results: {args.out}/eval.json ({merged['merged_from']} shards, {len(merged['episodes'])} episodes)")
 
 
+# -- cache ---------------------------------------------------------------------------------------------------
+def _add_cache(sub) -> None:
+    p = sub.add_parser("cache", help="list or remove the memmapped dataset caches (rebuilt on demand)")
+    p.add_argument("--root", type=Path, default=Path("data"), help="dataset root (default data; caches in .cache)")
+    p.add_argument("--clear", action="store_true", help="remove every cache (training rebuilds what it needs)")
+    p.set_defaults(func=_run_cache)
+
+
+def _run_cache(args: argparse.Namespace) -> None:
+    import json
+    import shutil
+
+    folder = args.root / ".cache"
+    entries = sorted(p for p in folder.iterdir() if p.is_dir()) if folder.is_dir() else []
+    if not entries:
+        print(f"no dataset caches in {folder}")
+        return
+    total = 0
+    for entry in entries:
+        size = sum(f.stat().st_size for f in entry.rglob("*") if f.is_file())
+        total += size
+        meta = entry / "done.json"
+        if meta.is_file():
+            info = json.loads(meta.read_text())
+            what = f"tasks {info['tasks']}, cameras {info['cameras'] or 'none'}, chunk {info['chunk_size']}"
+        else:
+            what = "incomplete (an interrupted build)"
+        print(f"{entry.name}  {size / 2**20:8.1f} MiB  {what}")
+        if args.clear:
+            shutil.rmtree(entry)
+    print(f"{'removed' if args.clear else 'total'}: {len(entries)} caches, {total / 2**20:.1f} MiB in {folder}")
+
+
 # -- view ----------------------------------------------------------------------------------------------------
 def _add_view(sub) -> None:
     p = sub.add_parser("view", help="record dataset episodes for the Rerun viewer")
@@ -302,7 +335,7 @@ def _run_quickstart(args: argparse.Namespace) -> None:
 
 # -- entry point -----------------------------------------------------------------------------------------------
 COMMANDS: Sequence[Callable] = (
-    _add_collect, _add_info, _add_train, _add_eval, _add_eval_merge, _add_view, _add_quickstart
+    _add_collect, _add_info, _add_train, _add_eval, _add_eval_merge, _add_cache, _add_view, _add_quickstart
 )  # fmt: skip
 
 

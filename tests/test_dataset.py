@@ -114,3 +114,19 @@ def test_missing_dataset_folder_error(tmp_path):
         FileNotFoundError, match=r"dataset folder .*sim_transfer_cube_scripted.* does not exist; collect"
     ):
         TaskDatasets.build(data, chunk_size=10, progress=False)
+
+
+def test_cache_command_lists_and_clears(tiny_dataset_root, tmp_path, capsys):
+    import shutil
+
+    from maeact.cli import main
+
+    root = tmp_path / "data"
+    shutil.copytree(tiny_dataset_root, root, ignore=shutil.ignore_patterns(".cache"))
+    recipe = load_recipe(None, [f"data.root={root}", "model.observation=state", "model.chunk_size=10"])
+    TaskDatasets.build(recipe.data, chunk_size=10, observation="state", progress=False)
+    assert main(["cache", "--root", str(root)]) == 0
+    listed = capsys.readouterr().out
+    assert "tasks ['transfer_cube'], cameras none, chunk 10" in listed and "total: 1 caches" in listed
+    assert main(["cache", "--root", str(root), "--clear"]) == 0
+    assert not any((root / ".cache").iterdir())
