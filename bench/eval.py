@@ -3,7 +3,7 @@
     .venv/bin/python bench/eval.py [--episodes 4] [--data-root data]
 
 Each case builds an UNTRAINED checkpoint of a recipe (real network, statistics from the real episodes), then
-times `maeact.evaluate.evaluate` on full 400-step episodes of transfer cube with temporal ensemble (the costly
+times `maeact.evaluation.evaluate` on full 400-step episodes of transfer cube with temporal ensemble (the costly
 mode: a policy query every step). Image cases render the top camera at 480x640 like the collected data and
 resize to the recipe's input size. Run it alone: the cores are what is measured.
 """
@@ -21,7 +21,7 @@ import maeact  # noqa: F401  (before tensordict/dm_control: preloads triton ahea
 from maeact.checkpoint import save_checkpoint
 from maeact.config import load_recipe
 from maeact.data.dataset import TaskDatasets
-from maeact.evaluate import evaluate
+from maeact.evaluation import evaluate
 from maeact.modules import build_policy
 
 CASES = (
@@ -37,7 +37,9 @@ def untrained_checkpoint(recipe_name: str, data_root: str, folder: Path) -> Path
     ds = TaskDatasets.build(recipe.data, chunk_size=recipe.model.chunk_size, observation=recipe.model.observation,
                             progress=False)  # fmt: skip
     torch.manual_seed(0)
-    return save_checkpoint(folder / "best.pt", recipe=recipe, policy=build_policy(recipe.model), stats=ds.stats, step=0)
+    return save_checkpoint(
+        folder / "best.pt", recipe=recipe, policy=build_policy(recipe.model), processor=ds.processor, step=0
+    )
 
 
 def main() -> None:

@@ -1,15 +1,15 @@
 """Checkpoints: one ``torch.save``d dict that is enough to run a policy and to continue its training exactly.
 
-Layout (``version`` 1)::
+Layout (``version`` 2)::
 
     format          "maeact-checkpoint"        tag checked on load (a foreign file is a one-line error)
-    version         1                          checkpoint layout version
+    version         2                          checkpoint layout version (1: before the policy processor)
     maeact_version  package version that wrote it
     recipe          the resolved recipe (plain dict); the model is rebuilt from recipe["model"]
     model           policy state_dict (the raw training weights: what a resumed run continues)
     ema             policy state_dict of the weights' moving average (``train.ema``; None when off): the
                     run's policy, the one ``load_policy`` returns by default
-    stats           NormStats.state_dict() (the normalisation the policy was trained with)
+    processor       PolicyProcessor.state_dict(): statistics, slot layout, image size, render settings
     optimizer       AdamW state_dict (None in an inference-only export)
     rng             one dict per training process (rank order): torch, cuda, numpy, python, sampler
     step            optimiser steps done
@@ -41,10 +41,12 @@ from maeact.data.atomic import atomic_path
 if TYPE_CHECKING:
     from tensordict.nn import TensorDictSequential
 
-    from maeact.data.normalize import NormStats
+    from maeact.processor import PolicyProcessor
 
 FORMAT = "maeact-checkpoint"
-VERSION = 1
+VERSION = 2
+MIN_VERSION = 2
+"""Version 1 checkpoints (normalisation statistics, no policy processor) are not read: retrain them."""
 
 
 class CheckpointError(ValueError):
@@ -88,7 +90,7 @@ def save_checkpoint(
     *,
     recipe: RecipeConfig,
     policy: nn.Module,
-    stats: NormStats,
+    processor: PolicyProcessor,
     step: int,
     optimizer: torch.optim.Optimizer | None = None,
     rng: list[dict[str, Any]] | None = None,
@@ -104,7 +106,7 @@ def save_checkpoint(
         "recipe": to_dict(recipe),
         "model": {k: v.detach().cpu() for k, v in policy.state_dict().items()},
         "ema": None if ema_model is None else dict(ema_model),
-        "stats": stats.state_dict(),
+        "processor": processor.state_dict(),
         "optimizer": optimizer.state_dict() if optimizer is not None else None,
         "rng": rng or [],
         "step": int(step),
@@ -139,6 +141,12 @@ def read_checkpoint(path: str | Path, map_location: str | torch.device = "cpu") 
             else "no format tag"
         )
         raise CheckpointError(f"{path} is not a maeact checkpoint ({found}, expected {FORMAT!r}); {fix}")
+    if payload.get("version", 0) < MIN_VERSION:
+        raise CheckpointError(
+            f"{path} has checkpoint version {payload.get('version')} (written by maeact "
+            f"{payload.get('maeact_version')} before the policy processor); this maeact {__version__} reads "
+            f"versions {MIN_VERSION}-{VERSION}: retrain it, or evaluate it with the maeact that wrote it"
+        )
     if payload.get("version", 0) > VERSION:
         raise CheckpointError(
             f"{path} has checkpoint version {payload['version']} (maeact {payload.get('maeact_version')}); "
@@ -214,8 +222,8 @@ def load_model_state(model: nn.Module, payload: Mapping[str, Any], path: str | P
 # -- inference -------------------------------------------------------------------------------------------------
 def load_policy(
     path: str | Path, device: str | torch.device = "cpu", *, ema: bool = True
-) -> tuple[TensorDictSequential, RecipeConfig, NormStats]:
-    """Rebuild the trained policy from a checkpoint alone: ``(policy in eval mode, recipe, stats)``.
+) -> tuple[TensorDictSequential, RecipeConfig, PolicyProcessor]:
+    """Rebuild the trained policy from a checkpoint alone: ``(policy in eval mode, recipe, processor)``.
 
     A run trained with ``train.ema`` yields its moving-average weights (``ema=False``: the raw ones).
 
@@ -224,12 +232,12 @@ def load_policy(
 
     Examples:
         >>> from maeact.checkpoint import load_policy
-        >>> policy, recipe, stats = load_policy("runs/mini/act_separate_transfer_cube/best.pt")  # doctest: +SKIP
+        >>> policy, recipe, processor = load_policy("runs/mini/act_separate_transfer_cube/best.pt")  # doctest: +SKIP
         >>> recipe.model.queries  # doctest: +SKIP
         'positional'
     """
-    from maeact.data.normalize import NormStats
     from maeact.modules import build_policy
+    from maeact.processor import PolicyProcessor
 
     payload = read_checkpoint(path)
     recipe = recipe_from_dict(payload["recipe"])
@@ -244,5 +252,5 @@ def load_policy(
         fix=f"it was written by maeact {payload.get('maeact_version')}, whose modules differ from this "
         f"maeact {__version__}: load it with that version",
     )
-    stats = NormStats.from_state_dict(payload["stats"])
-    return policy.to(device).eval(), recipe, stats
+    processor = PolicyProcessor.from_state_dict(payload["processor"])
+    return policy.to(device).eval(), recipe, processor

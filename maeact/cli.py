@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -133,9 +134,47 @@ def _add_train(sub) -> None:
     p.set_defaults(func=_run_train)
 
 
-def _run_train(args: argparse.Namespace) -> None:
-    from maeact.train import run_train_cli
+TRAIN_USAGE = "usage: maeact train recipe=<name or path> [key=value ...]  |  maeact train --list"
 
+
+def parse_train_args(argv: Sequence[str]) -> tuple[str | None, list[str], bool]:
+    """``["recipe=x", "train.lr=1e-4", ...]`` or ``["--list"]`` -> ``(recipe, overrides, list_recipes)``."""
+    from maeact.config import RecipeError
+
+    recipe, overrides, listing = None, [], False
+    for arg in argv:
+        if arg in ("--list", "-l"):
+            listing = True
+        elif arg.startswith("recipe="):
+            recipe = arg.split("=", 1)[1]
+        elif arg.startswith("-"):
+            raise RecipeError(f"unknown option {arg!r}; {TRAIN_USAGE}")
+        else:
+            overrides.append(arg)
+    return recipe, overrides, listing
+
+
+def run_train_cli(argv: Sequence[str]) -> int:
+    """``maeact train`` with the arguments after ``train`` (under ``torchrun`` every process runs it)."""
+    from maeact.config import RecipeError, format_recipe_list, load_recipe
+    from maeact.training import train
+
+    recipe, overrides, listing = parse_train_args(argv)
+    if listing:
+        print(format_recipe_list())
+        return 0
+    if recipe is None:
+        raise RecipeError(f"no recipe given; {TRAIN_USAGE} (`maeact train --list` shows the recipes)")
+    rank = int(os.environ.get("RANK", "0"))
+    if rank != 0:
+        logging.getLogger("maeact").setLevel(logging.WARNING)  # one voice per job
+    out = train(load_recipe(recipe, overrides))
+    if rank == 0:
+        print(f"run folder: {out}")
+    return 0
+
+
+def _run_train(args: argparse.Namespace) -> None:
     run_train_cli(args.args)
 
 
@@ -171,7 +210,7 @@ def _add_eval(sub) -> None:
 
 
 def _run_eval(args: argparse.Namespace) -> None:
-    from maeact.evaluate import EVAL_SEED_BASE, SELECTION_SEED_BASE, evaluate, results_table
+    from maeact.evaluation import EVAL_SEED_BASE, SELECTION_SEED_BASE, evaluate, results_table
 
     report = evaluate(
         args.ckpt,
@@ -214,7 +253,7 @@ def _run_eval_merge(args: argparse.Namespace) -> None:
     import json
 
     from maeact.data.atomic import write_json
-    from maeact.evaluate import merge_reports, results_table
+    from maeact.evaluation import merge_reports, results_table
 
     reports = []
     for path in args.reports:
@@ -276,7 +315,7 @@ def _add_view(sub) -> None:
 
 
 def _run_view(args: argparse.Namespace) -> None:
-    from maeact.rerun_log import run_view
+    from maeact.recording import run_view
 
     path = run_view(args.target, args.out, args.episodes, args.cameras)
     print(f"recording: {path}  (open it with `rerun {path}`)")
@@ -295,42 +334,12 @@ def _add_quickstart(sub) -> None:
     p.set_defaults(func=_run_quickstart)
 
 
-QUICKSTART_RECIPE = "mini/mae_act_ukh"
-
-
 def _run_quickstart(args: argparse.Namespace) -> None:
-    from maeact.config import load_recipe
-    from maeact.data.collect import collect
-    from maeact.envs import TASKS
-    from maeact.evaluate import evaluate, results_table
-    from maeact.training import train
+    from maeact.quickstart import quickstart
 
-    data_root = args.out / "data"
-    print(f"[1/3] collecting {args.episodes} scripted demonstrations per task into {data_root}")
-    for task in TASKS:
-        report = collect(
-            task, args.episodes, data_root / f"sim_{task}_scripted", image_size=(120, 160), workers=args.workers,
-            shadows=False,
-        )  # fmt: skip
-        print(f"  {task}: {report.summary()}")
-    print(f"[2/3] training {QUICKSTART_RECIPE} for {args.steps} steps")
-    run_dir = args.out / "train"
-    resume = (run_dir / "last.pt").is_file()  # a second quickstart continues (or finds finished) the first
-    recipe = load_recipe(
-        QUICKSTART_RECIPE,
-        [f"data.root={data_root}", f"out={run_dir}", f"train.steps={args.steps}", "train.val_every=100",
-         "train.ckpt_every=100", f"resume={str(resume).lower()}"],
-    )  # fmt: skip
-    run = train(recipe)
-    print(f"  run folder: {run} (config.yaml, metrics, best.pt, last.pt)")
-    print(f"[3/3] evaluating {run / 'best.pt'} ({args.eval_episodes} episodes per task and mode, 1 recorded)")
-    report = evaluate(
-        run / "best.pt", episodes=args.eval_episodes, seeds=1, workers=args.workers, record=1, out=args.out / "eval"
+    quickstart(
+        args.out, episodes=args.episodes, steps=args.steps, eval_episodes=args.eval_episodes, workers=args.workers
     )
-    print(results_table([report]))
-    print(f"results: {report['out']}/eval.json")
-    print(f"recording: {report['recording']}  (open it with `rerun {report['recording']}`)")
-    print("(a 300-step model on 4 demonstrations is a smoke test of the pipeline, not a trained policy)")
 
 
 # -- entry point -----------------------------------------------------------------------------------------------
@@ -352,7 +361,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     argv = list(sys.argv[1:] if argv is None else argv)
-    if argv[:1] == ["train"]:  # its options (--list) and key=value overrides are parsed by maeact.train
+    if argv[:1] == ["train"]:  # its options (--list) and key=value overrides: parse_train_args
         args = parser.parse_args(["train"])
         args.args = argv[1:]
     else:

@@ -48,7 +48,11 @@ class DataConfig:
     seed: int = 0
     """Seed of the train/validation split."""
     normalization: str = "pooled"
-    """Action statistics: ``pooled`` over all tasks (the reference) or ``per_task``."""
+    """Action statistics: ``pooled`` over all tasks (the reference) or ``per_task`` (chosen by the label in
+    training and by the policy's believed task at inference)."""
+    qpos_normalization: str = "pooled"
+    """qpos statistics: ``pooled`` (the reference) or ``per_task`` (label in training; at inference the task the
+    prototype believes, so it needs a policy with a prototype)."""
     presence_flags: bool = False
     """State-only policies: append one presence flag per object-slot group to the object state (DESIGN
     decision 9). With the two paper tasks (disjoint objects) the flags are a one-hot of which objects exist,
@@ -126,6 +130,9 @@ class RecipeConfig:
 
     name: str = "unnamed"
     description: str = ""
+    paper_row: str | None = None
+    """The paper's Table 3 row this recipe reproduces (``act_separate``, ``act_unified``, ``ae_act_ukh``,
+    ``mae_act_u`` ...; null: none); `viz/results.py` places its results there."""
     base: list[str] = field(default_factory=list)
     """Parent recipes merged before this one (consumed at load time)."""
     out: str | None = None
@@ -249,8 +256,16 @@ def validate(recipe: RecipeConfig) -> None:
         raise RecipeError("data.tasks must name at least one task")
     if len(set(recipe.data.tasks)) != len(recipe.data.tasks):
         raise RecipeError(f"data.tasks repeats a task: {recipe.data.tasks}")
-    if recipe.data.normalization not in ("pooled", "per_task"):
-        raise RecipeError(f"data.normalization must be pooled|per_task, got {recipe.data.normalization!r}")
+    for name in ("normalization", "qpos_normalization"):
+        value = getattr(recipe.data, name)
+        if value not in ("pooled", "per_task"):
+            raise RecipeError(f"data.{name} must be pooled|per_task, got {value!r}")
+    for name in ("normalization", "qpos_normalization"):
+        if getattr(recipe.data, name) == "per_task" and len(recipe.data.tasks) > 1 and not recipe.model.has_prototype:
+            raise RecipeError(
+                f"data.{name}=per_task needs a task prototype to pick the statistics at inference (a policy "
+                "never reads the task label there): use model.queries expert|mixture or model.heads=task"
+            )
     if not 0.0 < recipe.data.val_fraction < 1.0:
         raise RecipeError(f"data.val_fraction must be in (0, 1), got {recipe.data.val_fraction}")
     if recipe.data.image_size is not None and len(recipe.data.image_size) != 2:
@@ -294,6 +309,23 @@ def _validate_train(cfg: TrainConfig) -> None:
         raise RecipeError(f"train.ema must be a decay in (0, 1) such as 0.999 (or null: off), got {cfg.ema}")
     if cfg.grad_method not in GRAD_METHODS:
         raise RecipeError(f"train.grad_method must be one of {'|'.join(GRAD_METHODS)}, got {cfg.grad_method!r}")
+
+
+def list_recipes(root: Path = RECIPES_DIR) -> list[tuple[str, str]]:
+    """``(name, description)`` of every recipe under ``root``; files and folders starting with ``_`` are parts."""
+    found = []
+    for path in sorted(root.rglob("*.yaml")):
+        rel = path.relative_to(root)
+        if any(part.startswith("_") for part in rel.parts):
+            continue
+        found.append((rel.with_suffix("").as_posix(), load_recipe(path).description))
+    return found
+
+
+def format_recipe_list(root: Path = RECIPES_DIR) -> str:
+    recipes = list_recipes(root)
+    width = max((len(name) for name, _ in recipes), default=0)
+    return "\n".join(f"{name:<{width}}  {description}" for name, description in recipes)
 
 
 def to_yaml(recipe: RecipeConfig) -> str:

@@ -1,9 +1,8 @@
 """A trained policy on the robot (or the sim): raw env observations in, raw joint targets out.
 
-Normalisation lives here and nowhere else at run time: qpos with the training statistics, the env's object
-state placed into its task's own slots (the state-only layout) and normalised per slot, images passed as uint8
-(resized like the dataset when the render size differs). Actions are un-normalised with the statistics of the
-task the policy itself believes it runs (argmax psi) when statistics are per task. The policy never sees a task
+Every conversion is the checkpoint's :class:`~maeact.processor.PolicyProcessor`; this class only drives it:
+it keeps the task the policy believes it runs (the prototype's argmax of the last query), which picks per-task
+statistics, and executes chunks (chunk by chunk, or with the temporal ensemble). The policy never sees a task
 label.
 """
 
@@ -14,9 +13,9 @@ from tensordict import TensorDict, TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 
 from maeact.config import RecipeConfig
-from maeact.data.dataset import object_slots, resize_images
-from maeact.data.normalize import NormStats
+from maeact.keys import ACTION, ACTION_PRED, TASK_PROBS
 from maeact.modules.executors import ChunkExecutor, TemporalEnsemble
+from maeact.processor import PolicyProcessor
 
 
 class PolicyTap(TensorDictModuleBase):
@@ -31,7 +30,7 @@ class PolicyTap(TensorDictModuleBase):
 
     def forward(self, td: TensorDictBase) -> TensorDictBase:
         out = self.policy(td)
-        keep = [k for k in ("action_pred", ("task", "probs")) if k in out.keys(include_nested=True)]
+        keep = [k for k in (ACTION_PRED, TASK_PROBS) if k in out.keys(include_nested=True)]
         self.last = out.select(*keep).clone()
         return out
 
@@ -40,74 +39,73 @@ class DeployedPolicy:
     """Executes a checkpointed policy in one env of task `env_task` (batch of 1 env).
 
     Args:
-        policy, recipe, stats: from `maeact.checkpoint.load_policy`.
+        policy, recipe, processor: from `maeact.checkpoint.load_policy`.
         env_task: the task of the env it runs in (sets where its objects go in the state vector only).
         temporal_ensemble: ACT's temporal ensemble (query every step) instead of chunk-by-chunk execution.
     """
 
-    def __init__(self, policy, recipe: RecipeConfig, stats: NormStats, env_task: str, *, temporal_ensemble: bool):
-        self.recipe, self.stats = recipe, stats
+    def __init__(
+        self, policy, recipe: RecipeConfig, processor: PolicyProcessor, env_task: str, *, temporal_ensemble: bool
+    ):
+        self.recipe, self.processor = recipe, processor
+        self.policy = policy
         self.tap = PolicyTap(policy)
         self.executor = TemporalEnsemble(self.tap) if temporal_ensemble else ChunkExecutor(self.tap)
-        self.observation = recipe.model.observation
-        self.cameras = list(recipe.model.cameras)
-        self.image_size = tuple(recipe.data.image_size) if recipe.data.image_size else None
-        tasks = list(recipe.data.tasks)
-        slots, owned = object_slots(tasks)
-        self._task = tasks.index(env_task) if env_task in tasks else None
-        self._slot = slots[self._task] if self._task is not None else None
-        self._state_dim = owned.shape[1]
+        self.env_task = env_task
         self.device = next(policy.parameters()).device
+        self.belief = 0
 
     def reset(self) -> None:
         self.executor.reset()
+        self.belief = 0
 
     def policy_input(self, env_td: TensorDictBase) -> TensorDict:
-        """[1]-batched, normalised policy observation from an (unbatched) env tensordict."""
-        obs = env_td["observation"]
-        out = {"qpos": self.stats.normalize_qpos(obs["qpos"].float())}
-        if self.observation == "images":
-            out["images"] = {c: self._image(obs["images", c]) for c in self.cameras}
-        else:
-            if self._slot is None:
-                raise ValueError("a state-only policy can only run tasks it was trained on")
-            state = torch.zeros(self._state_dim)
-            state[self._slot] = obs["env_state"].float()
-            out["env_state"] = self.stats.normalize_env_state(state, torch.tensor(self._task))
-        return TensorDict({"observation": out}, batch_size=[]).unsqueeze(0).to(self.device)
+        """[1]-batched policy observation from an (unbatched) env tensordict, for the current belief.
 
-    def _image(self, frame: torch.Tensor) -> torch.Tensor:
-        if self.image_size is None or tuple(frame.shape[-2:]) == self.image_size:
-            return frame
-        return resize_images(frame[None], self.image_size)[0]
+        Where the input depends on the believed task (per-task qpos statistics), the policy first looks with its
+        current belief; if its prototype then believes another task, the observation is made again with that
+        one (one extra forward pass, outside the executor's state).
+        """
+        td = self._observation(env_td)
+        if self.processor.needs_belief:
+            with torch.no_grad():
+                probs = self.policy(td.clone())[TASK_PROBS]
+            seen = int(probs[0].argmax())
+            if seen != self.belief:
+                self.belief = seen
+                td = self._observation(env_td)
+        return td
+
+    def _observation(self, env_td: TensorDictBase) -> TensorDict:
+        return self.processor.observation_for(env_td["observation"], self.env_task, self.belief).to(self.device)
 
     @torch.no_grad()
     def act(self, env_td: TensorDictBase, *, first: bool) -> torch.Tensor:
         """Raw 14-D joint targets for the current observation."""
+        if first:
+            self.belief = 0
         td = self.policy_input(env_td)
         td["is_init"] = torch.tensor([[first]], device=self.device)
-        action = self.executor(td)["action"]  # [1, 14] normalised
-        task = self.believed_task()
-        raw = self.stats.unnormalize_action(action, torch.tensor([task], device=action.device))
-        return raw[0].cpu()
+        action = self.executor(td)[ACTION]  # [1, 14] normalised
+        self.belief = self.believed_task()
+        return self.processor.action(action, self.belief)[0].cpu()
 
     def believed_task(self) -> int:
-        """argmax psi of the last query (0 without a prototype)."""
+        """argmax psi of the last query (the current belief without a prototype)."""
         last = self.tap.last
-        if last is None or ("task", "probs") not in last.keys(include_nested=True):
-            return 0
-        return int(last["task", "probs"][0].argmax())
+        if last is None or TASK_PROBS not in last.keys(include_nested=True):
+            return self.belief
+        return int(last[TASK_PROBS][0].argmax())
 
     def task_probs(self) -> torch.Tensor | None:
         last = self.tap.last
-        if last is None or ("task", "probs") not in last.keys(include_nested=True):
+        if last is None or TASK_PROBS not in last.keys(include_nested=True):
             return None
-        return last["task", "probs"][0].cpu()
+        return last[TASK_PROBS][0].cpu()
 
     def action_chunk(self) -> torch.Tensor | None:
         """The last predicted chunk, un-normalised: [C, 14]."""
         last = self.tap.last
         if last is None:
             return None
-        chunk = last["action_pred"]
-        return self.stats.unnormalize_action(chunk, torch.tensor([self.believed_task()], device=chunk.device))[0].cpu()
+        return self.processor.action(last[ACTION_PRED], self.believed_task())[0].cpu()

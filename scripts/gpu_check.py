@@ -19,7 +19,7 @@ import torch
 import maeact
 from maeact.config import load_recipe
 from maeact.data.collect import collect
-from maeact.evaluate import evaluate
+from maeact.evaluation import evaluate
 from maeact.training import train
 
 

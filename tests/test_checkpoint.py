@@ -22,6 +22,7 @@ from maeact.checkpoint import (
 from maeact.config import RecipeConfig, load_recipe
 from maeact.data.normalize import NormStats
 from maeact.modules import build_policy
+from maeact.processor import PolicyProcessor
 
 from .conftest import TINY_MAE_ACT
 
@@ -37,21 +38,31 @@ def stats(num_tasks: int = 2, slots: int = 21) -> NormStats:
     owned[0, :7] = True
     owned[1:, 7:] = True
     return NormStats(
-        torch.randn(14), torch.rand(14) + 0.1, torch.randn(num_tasks, 14), torch.rand(num_tasks, 14) + 0.1,
-        torch.randn(slots), torch.rand(slots) + 0.1, owned,
+        torch.randn(num_tasks, 14), torch.rand(num_tasks, 14) + 0.1, torch.randn(num_tasks, 14),
+        torch.rand(num_tasks, 14) + 0.1, torch.randn(slots), torch.rand(slots) + 0.1, owned,
     )  # fmt: skip
 
 
+def processor(num_tasks: int = 2, slots: int = 21) -> PolicyProcessor:
+    tasks = ["transfer_cube", "insertion"][:num_tasks]
+    return PolicyProcessor(
+        stats(num_tasks, slots), tasks, render={"insertion": {"image_size": [60, 80], "shadows": False}}
+    )
+
+
 def write(path: Path, recipe: RecipeConfig, **kwargs) -> tuple[torch.nn.Module, NormStats]:
-    policy, norm = build_policy(recipe.model), stats()
-    save_checkpoint(path, recipe=recipe, policy=policy, stats=norm, step=7, best_val_loss=0.5, **kwargs)
-    return policy, norm
+    policy, proc = build_policy(recipe.model), processor()
+    save_checkpoint(path, recipe=recipe, policy=policy, processor=proc, step=7, best_val_loss=0.5, **kwargs)
+    return policy, proc.stats
 
 
 def test_round_trip_rebuilds_the_policy_from_the_checkpoint_alone(tmp_path):
     recipe = tiny("loss.latent=true", "train.lr=3e-4")
     policy, norm = write(tmp_path / "best.pt", recipe)
-    loaded, loaded_recipe, loaded_stats = load_policy(tmp_path / "best.pt")
+    loaded, loaded_recipe, loaded_processor = load_policy(tmp_path / "best.pt")
+    loaded_stats = loaded_processor.stats
+    assert loaded_processor.render_settings("insertion") == ((60, 80), False)
+    assert loaded_processor.render_settings("transfer_cube") == ((480, 640), True)
     assert not loaded.training
     assert loaded_recipe == recipe
     for key, value in policy.state_dict().items():
@@ -69,7 +80,7 @@ def test_load_policy_does_not_need_the_imagenet_weights_file(tmp_path):
     )
     policy = build_policy(recipe.model)
     recipe.model.backbone.weights = str(tmp_path / "gone.pth")  # present where it trained, not here
-    save_checkpoint(tmp_path / "img.pt", recipe=recipe, policy=policy, stats=stats(1, 7), step=1)
+    save_checkpoint(tmp_path / "img.pt", recipe=recipe, policy=policy, processor=processor(1, 7), step=1)
     loaded, loaded_recipe, _ = load_policy(tmp_path / "img.pt")
     assert loaded_recipe.model.backbone.weights == str(tmp_path / "gone.pth")
     assert torch.equal(
@@ -122,9 +133,19 @@ def test_not_a_checkpoint_is_one_line(tmp_path):
 def test_newer_checkpoint_version_says_upgrade(tmp_path, monkeypatch):
     monkeypatch.setattr(ckpt, "VERSION", 99)
     write(tmp_path / "new.pt", tiny())
-    monkeypatch.setattr(ckpt, "VERSION", 1)
-    with pytest.raises(CheckpointError, match=r"has checkpoint version 99 .* reads up to version 1: upgrade maeact$"):
+    monkeypatch.setattr(ckpt, "VERSION", 2)
+    with pytest.raises(CheckpointError, match=r"has checkpoint version 99 .* reads up to version 2: upgrade maeact$"):
         read_checkpoint(tmp_path / "new.pt")
+
+
+def test_checkpoint_from_before_the_processor_says_retrain(tmp_path, monkeypatch):
+    monkeypatch.setattr(ckpt, "VERSION", 1)
+    write(tmp_path / "old.pt", tiny())
+    monkeypatch.setattr(ckpt, "VERSION", 2)
+    with pytest.raises(
+        CheckpointError, match=r"version 1 \(written by maeact .* before the policy processor\).*retrain it"
+    ):
+        load_policy(tmp_path / "old.pt")
 
 
 def test_other_architecture_names_file_first_difference_and_fix(tmp_path):

@@ -68,8 +68,9 @@ def _train_files(ds, task_id):
 def test_stats_come_from_the_training_split(tiny_dataset_root, tmp_path):
     ds = TaskDatasets.build(_data_cfg(tiny_dataset_root, tmp_path), chunk_size=10, observation="state", progress=False)
     qpos = torch.cat([td["qpos"] for td in ds.rows["train"]]).double()
-    torch.testing.assert_close(ds.stats.qpos_mean, qpos.mean(0).float())
-    torch.testing.assert_close(ds.stats.qpos_std, qpos.std(0, unbiased=False).clamp_min(STD_MIN).float())
+    for task in range(2):  # pooled statistics: every task's row is the same
+        torch.testing.assert_close(ds.stats.qpos_mean[task], qpos.mean(0).float())
+        torch.testing.assert_close(ds.stats.qpos_std[task], qpos.std(0, unbiased=False).clamp_min(STD_MIN).float())
     assert (ds.stats.qpos_std >= STD_MIN).all()
     # Object slots: statistics over the owning task only (the cube x slot over cube rows).
     cube_x = ds.rows["train"][0]["env_state"][:, 0].double()
@@ -88,7 +89,7 @@ def test_balanced_normalised_batches_are_deterministic(tiny_dataset_root, tmp_pa
     # Slots a task does not own are zero after normalisation.
     assert (a["observation", "env_state"][:5, 7:] == 0).all() and (a["observation", "env_state"][5:, :7] == 0).all()
     # Un-normalising gives back raw actions.
-    raw = ds.stats.unnormalize_action(a["action"], a["task_id"])
+    raw = ds.processor.unnormalize_action(a["action"], a["task_id"])
     assert raw[:, :, 1].abs().max() < 2.0  # shoulder joint radians, not normalised units
 
 

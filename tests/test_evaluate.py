@@ -10,9 +10,9 @@ import torch
 from maeact.checkpoint import save_checkpoint
 from maeact.config import load_recipe
 from maeact.data.dataset import TaskDatasets
-from maeact.evaluate import EVAL_SEED_BASE, evaluate, results_table
+from maeact.evaluation import EVAL_SEED_BASE, evaluate, results_table
 from maeact.modules import build_policy
-from maeact.rerun_log import Recording
+from maeact.recording import Recording
 
 from .conftest import TINY_MODEL
 
@@ -26,7 +26,9 @@ def untrained_ckpt(tiny_dataset_root, tmp_path_factory):
                                 "model.queries=mixture", "model.heads=task", *TINY_MODEL])  # fmt: skip
     ds = TaskDatasets.build(recipe.data, chunk_size=10, observation="state", progress=False)
     torch.manual_seed(0)
-    return save_checkpoint(tmp / "best.pt", recipe=recipe, policy=build_policy(recipe.model), stats=ds.stats, step=0)
+    return save_checkpoint(
+        tmp / "best.pt", recipe=recipe, policy=build_policy(recipe.model), processor=ds.processor, step=0
+    )
 
 
 def test_eval_report_and_determinism_across_workers(untrained_ckpt, tmp_path):

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -13,15 +14,24 @@ ROOT = Path(__file__).resolve().parents[1]
 
 @pytest.mark.slow
 def test_wheel_ships_the_recipes(tmp_path):
+    source = tmp_path / "source"  # a copy: the build writes build/ and *.egg-info into the source tree
+    keep = ["pyproject.toml", "README.md", "maeact"]
+    for name in keep:
+        src = ROOT / name
+        if src.is_dir():
+            shutil.copytree(src, source / name, ignore=shutil.ignore_patterns("__pycache__"))
+        else:
+            (source / name).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy(src, source / name)
     wheels = tmp_path / "wheels"
-    subprocess.run([sys.executable, "-m", "pip", "wheel", str(ROOT), "--no-deps", "--no-build-isolation", "-q",
+    subprocess.run([sys.executable, "-m", "pip", "wheel", str(source), "--no-deps", "--no-build-isolation", "-q",
                     "-w", str(wheels)], check=True, capture_output=True, cwd=tmp_path)  # fmt: skip
     (wheel,) = wheels.glob("maeact-*.whl")
     target = tmp_path / "site"
     subprocess.run([sys.executable, "-m", "pip", "install", "--no-deps", "-q", "--target", str(target), str(wheel)],
                    check=True, capture_output=True)  # fmt: skip
     code = (
-        "import maeact, maeact.config as c; from maeact.train import list_recipes; "
+        "import maeact, maeact.config as c; from maeact.config import list_recipes; "
         "print(maeact.__file__); print(c.RECIPES_DIR); print(len(list_recipes())); "
         "print(c.load_recipe('study/mae_act_ukh_d256').model.hidden_dim)"
     )

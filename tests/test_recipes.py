@@ -5,10 +5,10 @@ from __future__ import annotations
 import pytest
 import yaml
 
-from maeact.config import RECIPES_DIR, load_recipe
+from maeact.cli import run_train_cli
+from maeact.config import RECIPES_DIR, format_recipe_list, list_recipes, load_recipe
 from maeact.losses import build_loss
 from maeact.modules import build_policy
-from maeact.train import format_recipe_list, list_recipes, main_train
 
 BOTH = ["transfer_cube", "insertion"]
 # paper row -> (data.tasks, model.queries, model.heads, loss.latent); DESIGN.md "The ablation space"
@@ -86,12 +86,12 @@ def test_recipes_compose_parts_instead_of_copying_them():
             continue
         raw = yaml.safe_load(path.read_text())
         assert raw.get("base"), rel
-        assert set(raw) <= {"base", "name", "description", "data"}, rel
+        assert set(raw) <= {"base", "name", "description", "paper_row", "data"}, rel
         assert set(raw.get("data", {})) <= {"tasks"}, rel
 
 
 def test_list_prints_every_recipe_but_not_the_parts(capsys):
-    assert main_train(None, [], list_recipes=True) == 0
+    assert run_train_cli(["--list"]) == 0
     lines = capsys.readouterr().out.splitlines()
     assert [line.split()[0] for line in lines] == NAMES
     assert not any(name.startswith("_") or "/_" in name for name in NAMES)

@@ -11,11 +11,19 @@ import numpy as np
 import pytest
 from PIL import Image as PILImage
 
-from maeact import rerun_log
 from maeact.data.collect import collect
 from maeact.data.hdf5 import Episode, EpisodeFileError, episode_path, read_episode, write_episode
 from maeact.envs.robot import CONTROL_DT
-from maeact.rerun_log import JOINT_NAMES, EpisodeRecorder, Recording, record_dataset_episode, run_view
+from maeact.recording import (
+    JOINT_NAMES,
+    EpisodeRecorder,
+    Recording,
+    reader,
+    record_dataset_episode,
+    run_view,
+    view,
+    writer,
+)
 
 T, H, W = 12, 24, 32
 
@@ -199,5 +207,5 @@ def test_errors(tmp_path, dataset):
 
 
 def test_docstring_examples():
-    result = doctest.testmod(rerun_log, optionflags=doctest.ELLIPSIS)
-    assert result.attempted > 0 and result.failed == 0
+    results = [doctest.testmod(m, optionflags=doctest.ELLIPSIS) for m in (writer, reader, view)]
+    assert sum(r.attempted for r in results) > 0 and sum(r.failed for r in results) == 0

@@ -14,9 +14,9 @@ import torch.distributed as dist
 import torch.multiprocessing as mp
 
 from maeact.checkpoint import CheckpointError, read_checkpoint
+from maeact.cli import run_train_cli
 from maeact.config import RecipeConfig, RecipeError, load_recipe
-from maeact.train import run_train_cli, train
-from maeact.training import DistContext, RunFolderError, total_steps
+from maeact.training import DistContext, RunFolderError, total_steps, train
 from maeact.training.hooks import truncate_scalars
 
 from .conftest import TINY_MAE_ACT
@@ -154,7 +154,9 @@ def test_ddp_two_gloo_processes(tiny_dataset_root, cache_dir, tmp_path):
     args += [f"data.cache_dir={cache_dir}", f"out={out}", "train.steps=4", "train.val_every=2", "train.ckpt_every=2"]
     torchrun = [sys.executable, "-m", "torch.distributed.run", "--standalone", "--nproc_per_node", "2"]
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
-    done = subprocess.run([*torchrun, "-m", "maeact.train", *args], capture_output=True, text=True, env=env, timeout=90)
+    done = subprocess.run(
+        [*torchrun, "-m", "maeact.cli", "train", *args], capture_output=True, text=True, env=env, timeout=90
+    )
     assert done.returncode == 0, done.stderr[-3000:]
     assert f"run folder: {out}" in done.stdout
     ckpt = read_checkpoint(out / "last.pt")

@@ -14,7 +14,7 @@ from torch import nn
 
 from maeact.checkpoint import load_policy, read_checkpoint
 from maeact.config import RecipeError, load_recipe
-from maeact.evaluate import EVAL_SEED_BASE, SELECTION_SEED_BASE, eval_seeds
+from maeact.evaluation import EVAL_SEED_BASE, SELECTION_SEED_BASE, eval_seeds
 from maeact.training import train
 from maeact.training.ema import EMAWeights
 from maeact.training.hooks import SaveCheckpoints
@@ -231,9 +231,9 @@ def test_presence_flags_mark_which_objects_exist_in_training_and_deployment(tiny
     assert torch.all(state[task == 0, 7:21] == 0) and torch.all(state[task == 1, :7] == 0)
 
     out = train(recipe, progress=False)
-    policy, saved, stats = load_policy(out / "last.pt")
-    assert stats.presence_flags
+    policy, saved, processor = load_policy(out / "last.pt")
+    assert processor.presence_flags
     env = AlohaEnv("insertion", cameras=(), max_steps=3)
-    deployed = DeployedPolicy(policy, saved, stats, "insertion", temporal_ensemble=True)
+    deployed = DeployedPolicy(policy, saved, processor, "insertion", temporal_ensemble=True)
     obs = deployed.policy_input(env.reset())["observation", "env_state"][0]
     assert obs[-2:].tolist() == [0.0, 1.0] and torch.all(obs[:7] == 0)

@@ -30,7 +30,9 @@ def tiny_ckpt(tiny_dataset_root, tmp_path_factory) -> Path:
                                 *TINY_MODEL])  # fmt: skip
     data = TaskDatasets.build(recipe.data, chunk_size=10, observation="state", progress=False)
     torch.manual_seed(0)
-    return save_checkpoint(tmp / "best.pt", recipe=recipe, policy=build_policy(recipe.model), stats=data.stats, step=0)
+    return save_checkpoint(
+        tmp / "best.pt", recipe=recipe, policy=build_policy(recipe.model), processor=data.processor, step=0
+    )
 
 
 def test_figure_from_checkpoint(tiny_ckpt, tmp_path):

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from PIL import Image as PILImage
 
-from maeact.rerun_log import EpisodeRecorder
+from maeact.recording import EpisodeRecorder
 
 _SCRIPT = Path(__file__).resolve().parents[1] / "viz" / "task_probs.py"
 

@@ -190,7 +190,7 @@ def latents_from_checkpoint(
 ) -> LatentResult:
     """Load a checkpoint, sample ``batches`` balanced batches (``batch_size`` per task) of its dataset, analyse.
 
-    Batches are normalised with the checkpoint's statistics (those the policy was trained with), not the
+    Batches are made by the checkpoint's processor (with the statistics (those the policy was trained with), not the
     dataset's, so a dataset that has grown since training still shows the latent space the policy sees.
     """
     from maeact.checkpoint import load_policy
@@ -200,7 +200,7 @@ def latents_from_checkpoint(
         raise ValueError(f"split must be one of {'|'.join(SPLITS)}, got {split!r}")
     if batches < 1 or batch_size < 1:
         raise ValueError(f"batches and batch_size must be >= 1, got {batches} and {batch_size}")
-    policy, recipe, stats = load_policy(ckpt, "cpu")
+    policy, recipe, processor = load_policy(ckpt, "cpu")
     if data_root is not None:
         recipe.data.root = str(data_root)
     if cache_dir is not None:
@@ -208,7 +208,7 @@ def latents_from_checkpoint(
     data = TaskDatasets.build(
         recipe.data, chunk_size=recipe.model.chunk_size, observation=recipe.model.observation, progress=False
     )
-    data.stats = stats
+    data.processor = processor
     stream = data.batches(split, batch_size, generator=torch.Generator().manual_seed(seed))
     mu, logvar, task_id = collect_latents(policy, stream, batches)
     result = analyse(mu, logvar, task_id, list(data.tasks))

@@ -98,6 +98,13 @@ def row_key(name: str) -> str | None:
     return max(hits, key=len) if hits else None
 
 
+def report_row(report: Mapping[str, Any]) -> str | None:
+    """The paper row of a report: its recipe's ``paper_row`` field, else (older eval.json files) :func:`row_key`
+    of its name."""
+    declared = (report.get("recipe") or {}).get("paper_row")
+    return declared if declared in PAPER else row_key(str(report["name"]))
+
+
 def _trained_tasks(report: Mapping[str, Any]) -> list[str]:
     """The tasks a separate policy was trained on: its recipe's, else the task named in its recipe name."""
     tasks = (report.get("recipe") or {}).get("data", {}).get("tasks")
@@ -126,7 +133,7 @@ def our_rows(reports: Iterable[Mapping[str, Any]]) -> list[Row]:
     rows: list[Row] = []
     separate: dict[str, Row] = {}
     for rep in reports:
-        name, key, source = str(rep["name"]), row_key(str(rep["name"])), str(rep.get("source", rep["name"]))
+        name, key, source = str(rep["name"]), report_row(rep), str(rep.get("source", rep["name"]))
         if key != "act_separate":
             summary = {t: dict(rep["summary"][t]) for t in TASKS if isinstance(rep["summary"].get(t), dict)}
             rows.append(Row(f"ours: {name}", key, summary, True, [source], _protocol(rep), [name], name))
@@ -185,8 +192,8 @@ def _cell(stat: Mapping[str, Any] | None, metric: str, digits: int = 2) -> str:
 
 
 def results_markdown(reports: Sequence[Mapping[str, Any]], paper: str = "all") -> str:
-    """Table 1/3 in Markdown (the layout of ``maeact.evaluate.results_table``), paper and ours, with notes."""
-    from maeact.evaluate import results_table
+    """Table 1/3 in Markdown (the layout of ``maeact.evaluation.results_table``), paper and ours, with notes."""
+    from maeact.evaluation import results_table
 
     lines = results_table([]).splitlines()[:2]  # the same header as every eval's table.md
     rows = table_rows(reports, paper)

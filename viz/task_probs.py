@@ -1,6 +1,6 @@
 """Task probabilities psi over an episode, as a PNG: does the prototype recognise the task, and how early?
 
-Reads a recording written by `maeact.rerun_log.EpisodeRecorder` (entities ``episode_<k>/task_probs/<task>``),
+Reads a recording written by `maeact.recording.EpisodeRecorder` (entities ``episode_<k>/task_probs/<task>``),
 or takes the arrays directly. The true task (the episode's ``task`` metadata) is drawn thicker.
 
     python viz/task_probs.py results/eval/rollouts.rrd --episode 0 --out task_probs.png
@@ -17,7 +17,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from maeact.envs.robot import CONTROL_DT
-from maeact.rerun_log import Recording
+from maeact.recording import Recording
 
 log = logging.getLogger(__name__)
 

@@ -20,7 +20,6 @@ from pathlib import Path
 
 import numpy as np
 import torch
-import torch.nn.functional as F
 from tensordict import TensorDict
 from torchrl.data import RandomSampler, TensorDictReplayBuffer, TensorStorage
 from tqdm.auto import tqdm
@@ -28,7 +27,7 @@ from tqdm.auto import tqdm
 import maeact
 from maeact.data.hdf5 import list_episodes, read_episode
 from maeact.data.normalize import NormStats
-from maeact.envs.tasks import get_task
+from maeact.processor import DEFAULT_RENDER, PolicyProcessor, object_slots, resize_images
 
 log = logging.getLogger(__name__)
 SPLITS = ("train", "val")
@@ -78,30 +77,12 @@ def find_sources(data, root: str | Path | None = None) -> list[SourceEpisodes]:
     return sources
 
 
-def object_slots(tasks: list[str]) -> tuple[list[slice], torch.Tensor]:
-    """Each task's slice of the concatenated object state, and the [N, S] ownership mask."""
-    slices, start = [], 0
-    for task in tasks:
-        dim = get_task(task).env_state_dim
-        slices.append(slice(start, start + dim))
-        start += dim
-    owned = torch.zeros(len(tasks), start, dtype=torch.bool)
-    for i, s in enumerate(slices):
-        owned[i, s] = True
-    return slices, owned
-
-
 def action_chunks(action: torch.Tensor, chunk: int) -> tuple[torch.Tensor, torch.Tensor]:
     """[T, A] -> chunks [T, C, A] (zero past the end) and pad mask [T, C]."""
     t = action.shape[0]
     padded = torch.cat([action, action.new_zeros(chunk, action.shape[1])])
     idx = torch.arange(t)[:, None] + torch.arange(chunk)[None, :]
     return padded[idx], idx >= t
-
-
-def resize_images(x: torch.Tensor, size: tuple[int, int]) -> torch.Tensor:
-    """(N, 3, H, W) uint8 -> (N, 3, h, w) uint8, area-averaged: the one resize of the cache and of deployment."""
-    return F.interpolate(x.float(), size=tuple(size), mode="area").round().clamp(0, 255).to(torch.uint8)
 
 
 def resize_frames(frames: np.ndarray, size: tuple[int, int] | None, block: int = 64) -> torch.Tensor:
@@ -116,17 +97,17 @@ class TaskDatasets:
     """Training and validation rows of every task, with their normalisation statistics.
 
     Use `TaskDatasets.build(cfg.data, chunk_size=..., observation=...)`; `batches(split, batch_size)` yields
-    normalised batches of ``batch_size`` samples from EVERY task, concatenated (DESIGN decision 6), with keys
-    ``("observation", "qpos")``, ``("observation", "images", cam)`` (uint8) or ``("observation", "env_state")``,
-    ``"action"``, ``"action_is_pad"`` and ``"task_id"``.
+    batches of ``batch_size`` samples from EVERY task, concatenated (DESIGN decision 6), made policy inputs by
+    the run's :class:`~maeact.processor.PolicyProcessor`: keys ``("observation", "qpos")``,
+    ``("observation", "images", cam)`` (uint8) or ``("observation", "env_state")``, ``"action"``,
+    ``"action_is_pad"`` and ``"task_id"``.
     """
 
-    def __init__(self, tasks: list[str], rows: dict[str, list[TensorDict]], stats: NormStats, cache: Path, images):
+    def __init__(self, tasks: list[str], rows: dict[str, list[TensorDict]], processor: PolicyProcessor, cache: Path):
         self.tasks = tasks
         self.rows = rows
-        self.stats = stats
+        self.processor = processor
         self.cache = cache
-        self.use_images = images
         self.num_train_episodes = int(sum(int(td["episode"].unique().numel()) for td in rows["train"]))
 
     # -- building ----------------------------------------------------------------------------------------------
@@ -144,9 +125,22 @@ class TaskDatasets:
         rows = {
             split: [TensorDict.load_memmap(cache / s.task / split) for s in sources] for split in SPLITS
         }  # fmt: skip
-        stats = _load_or_compute_stats(cache, rows["train"], [s.task for s in sources], data.normalization)
-        stats.presence_flags = bool(data.presence_flags)
-        return cls([s.task for s in sources], rows, stats, cache, images)
+        tasks = [s.task for s in sources]
+        stats = _load_or_compute_stats(cache, rows["train"], tasks, data.normalization, data.qpos_normalization)
+        processor = PolicyProcessor(
+            stats,
+            tasks,
+            observation=observation,
+            cameras=cameras,
+            image_size=list(size) if size else None,
+            presence_flags=bool(data.presence_flags),
+            render={s.task: _render_settings(s.folder) for s in sources},
+        )
+        return cls(tasks, rows, processor, cache)
+
+    @property
+    def stats(self) -> NormStats:
+        return self.processor.stats
 
     # -- sampling ----------------------------------------------------------------------------------------------
     def buffers(self, split: str, batch_size: int, generator: torch.Generator) -> list[TensorDictReplayBuffer]:
@@ -162,25 +156,7 @@ class TaskDatasets:
         """Infinite iterator of balanced, normalised batches."""
         buffers = self.buffers(split, batch_size, generator)
         while True:
-            yield self.normalize(torch.cat([rb.sample() for rb in buffers]))
-
-    def normalize(self, raw: TensorDict) -> TensorDict:
-        """Cache rows -> policy inputs (normalised qpos / object state / action chunk)."""
-        task_id = raw["task_id"]
-        obs = {"qpos": self.stats.normalize_qpos(raw["qpos"])}
-        if self.use_images:
-            obs["images"] = raw["images"]
-        else:
-            obs["env_state"] = self.stats.normalize_env_state(raw["env_state"], task_id)
-        return TensorDict(
-            {
-                "observation": obs,
-                "action": self.stats.normalize_action(raw["action"], task_id),
-                "action_is_pad": raw["action_is_pad"],
-                "task_id": task_id,
-            },
-            batch_size=raw.batch_size,
-        )
+            yield self.processor.training_batch(torch.cat([rb.sample() for rb in buffers]))
 
     def __repr__(self) -> str:
         n = {s: [len(td) for td in self.rows[s]] for s in SPLITS}
@@ -263,8 +239,22 @@ def _build_cache(cache: Path, sources: list[SourceEpisodes], cameras, size, chun
     log.info("dataset cache written to %s", cache)
 
 
-def _load_or_compute_stats(cache: Path, train: list[TensorDict], tasks: list[str], normalization: str) -> NormStats:
-    path = cache / f"stats_{normalization}.pt"
+def _render_settings(folder: Path) -> dict:
+    """How the task's episodes were rendered (``maeact collect`` records it in meta.json; else the reference's)."""
+    meta = folder / "meta.json"
+    if meta.is_file():
+        settings = json.loads(meta.read_text()).get("settings", {})
+        return {
+            "image_size": list(settings.get("image_size", DEFAULT_RENDER["image_size"])),
+            "shadows": bool(settings.get("shadows", DEFAULT_RENDER["shadows"])),
+        }
+    return dict(DEFAULT_RENDER)
+
+
+def _load_or_compute_stats(
+    cache: Path, train: list[TensorDict], tasks: list[str], normalization: str, qpos_normalization: str
+) -> NormStats:
+    path = cache / f"stats_v2_actions-{normalization}_qpos-{qpos_normalization}.pt"
     if path.is_file():
         return NormStats.from_state_dict(torch.load(path, weights_only=False))
     _, owned = object_slots(tasks)
@@ -274,6 +264,7 @@ def _load_or_compute_stats(cache: Path, train: list[TensorDict], tasks: list[str
         [td["env_state"].clone() for td in train],
         owned,
         pooled_actions=normalization == "pooled",
+        pooled_qpos=qpos_normalization == "pooled",
     )
     from maeact.data.atomic import atomic_path
 

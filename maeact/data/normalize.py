@@ -1,9 +1,10 @@
 """Normalisation statistics: computed once from the training split, saved with the cache and in checkpoints.
 
-qpos: pooled mean/std (the start pose is the same for every task). Actions: pooled (the reference) or per task
-(``data.normalization``). Object state (state-only policies): every task's objects own their own slots, each
-slot normalised with statistics over the episodes that own it and zero where a task has no such object
-(DESIGN.md decision 9). Standard deviations are clipped to >= 1e-2 (REFERENCE.md).
+Statistics only: applying them is the policy processor's job (`maeact.processor`), the one place that converts
+between raw and policy units. qpos and actions have one row per task; with pooled statistics (the reference,
+the default) the rows are equal. Object state (state-only policies): every task's objects own their own
+slots, each slot's statistics taken over the episodes that own it (DESIGN.md decision 9). Standard deviations
+are clipped to >= 1e-2 (REFERENCE.md).
 """
 
 from __future__ import annotations
@@ -21,9 +22,18 @@ def _mean_std(x: Tensor) -> tuple[Tensor, Tensor]:
     return x.mean(0).float(), x.std(0, unbiased=False).clamp_min(STD_MIN).float()
 
 
+def _rows(per_task: list[Tensor], pooled: bool) -> tuple[Tensor, Tensor]:
+    """[N, F] mean and std rows: one per task, or the pooled statistics repeated."""
+    if pooled:
+        m, s = _mean_std(torch.cat(per_task))
+        return m.expand(len(per_task), -1).clone(), s.expand(len(per_task), -1).clone()
+    stats = [_mean_std(x) for x in per_task]
+    return torch.stack([m for m, _ in stats]), torch.stack([s for _, s in stats])
+
+
 @dataclass
 class NormStats:
-    """Per-feature statistics. Action rows are per task ([N, 14]); with pooled normalisation they are equal."""
+    """Per-feature statistics; ``qpos_*`` and ``action_*`` are [N, 14] (equal rows when pooled)."""
 
     qpos_mean: Tensor
     qpos_std: Tensor
@@ -34,9 +44,7 @@ class NormStats:
     env_state_owned: Tensor
     """[N, S] bool: which object slots each task owns."""
     pooled_actions: bool = True
-    presence_flags: bool = False
-    """Append one 0/1 flag per object-slot group (each task's objects) to the normalised object state: a
-    missing object is zero after normalisation, which alone also reads as "at its mean pose"."""
+    pooled_qpos: bool = True
 
     @classmethod
     def compute(
@@ -47,16 +55,11 @@ class NormStats:
         owned: Tensor,
         *,
         pooled_actions: bool = True,
+        pooled_qpos: bool = True,
     ) -> NormStats:
         """From per-task training rows: qpos [n_i, 14], action [n_i, 14], env_state [n_i, S]."""
-        qpos_mean, qpos_std = _mean_std(torch.cat(qpos))
-        if pooled_actions:
-            m, s = _mean_std(torch.cat(action))
-            action_mean, action_std = m.expand(len(action), -1).clone(), s.expand(len(action), -1).clone()
-        else:
-            per_task = [_mean_std(a) for a in action]
-            action_mean = torch.stack([m for m, _ in per_task])
-            action_std = torch.stack([s for _, s in per_task])
+        qpos_mean, qpos_std = _rows(qpos, pooled_qpos)
+        action_mean, action_std = _rows(action, pooled_actions)
         n_slots = owned.shape[1]
         es_mean, es_std = torch.zeros(n_slots), torch.ones(n_slots)
         for j in range(n_slots):
@@ -64,38 +67,9 @@ class NormStats:
             if rows:
                 m, s = _mean_std(torch.cat(rows)[:, None])
                 es_mean[j], es_std[j] = m[0], s[0]
-        return cls(qpos_mean, qpos_std, action_mean, action_std, es_mean, es_std, owned.bool(), pooled_actions)
-
-    # -- apply -------------------------------------------------------------------------------------------------
-    def normalize_qpos(self, qpos: Tensor) -> Tensor:
-        return (qpos - self.qpos_mean.to(qpos)) / self.qpos_std.to(qpos)
-
-    def normalize_env_state(self, env_state: Tensor, task_id: Tensor) -> Tensor:
-        """Normalise every owned slot; zero the slots the sample's task does not own; [..., S] (+ G flags)."""
-        owned = self.env_state_owned.to(env_state.device)
-        mask = owned[task_id].to(env_state.dtype)
-        out = (env_state - self.env_state_mean.to(env_state)) / self.env_state_std.to(env_state) * mask
-        if not self.presence_flags:
-            return out
-        # one flag per slot group; every task owns its own objects, so the groups are the tasks that have any
-        has_objects = owned.any(-1)
-        flags = torch.nn.functional.one_hot(task_id.long(), owned.shape[0])[..., has_objects]
-        return torch.cat([out, flags.to(out.dtype)], dim=-1)
-
-    def normalize_action(self, action: Tensor, task_id: Tensor) -> Tensor:
-        """action [B, ..., 14] with the statistics of each sample's task."""
-        mean, std = self._action_stats(action, task_id)
-        return (action - mean) / std
-
-    def unnormalize_action(self, action: Tensor, task_id: Tensor) -> Tensor:
-        mean, std = self._action_stats(action, task_id)
-        return action * std + mean
-
-    def _action_stats(self, action: Tensor, task_id: Tensor) -> tuple[Tensor, Tensor]:
-        shape = (-1,) + (1,) * (action.dim() - 2) + (action.shape[-1],)
-        mean = self.action_mean.to(action)[task_id].reshape(shape)
-        std = self.action_std.to(action)[task_id].reshape(shape)
-        return mean, std
+        return cls(
+            qpos_mean, qpos_std, action_mean, action_std, es_mean, es_std, owned.bool(), pooled_actions, pooled_qpos
+        )
 
     # -- persistence -------------------------------------------------------------------------------------------
     def state_dict(self) -> dict:

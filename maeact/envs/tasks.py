@@ -27,6 +27,7 @@ class TaskSpec:
         reward: reward stage 0..max_reward from the current contacts.
         script: (init mocap left, init mocap right, env_state) -> waypoint policy.
         episode_len: control steps per episode.
+        label: display name in tables and figures.
     """
 
     name: str
@@ -39,6 +40,8 @@ class TaskSpec:
     script: ScriptFactory
     episode_len: int = 400
     max_reward: int = 4
+    """The top reward stage; an episode succeeds when it reaches it."""
+    label: str = ""
     cameras: tuple[str, ...] = field(default=("top", "angle", "front_close"))
 
     @property
@@ -63,6 +66,7 @@ def sample_peg_and_socket(rng: np.random.Generator) -> np.ndarray:
 
 
 TASKS: dict[str, TaskSpec] = {}
+"""The registry, in the paper's table order (insertion first)."""
 
 
 def register(spec: TaskSpec) -> TaskSpec:
@@ -82,18 +86,6 @@ def get_task(name: str) -> TaskSpec:
 
 register(
     TaskSpec(
-        name="transfer_cube",
-        model_file="bimanual_viperx_transfer_cube.xml",
-        ee_model_file="bimanual_viperx_end_effector_transfer_cube.xml",
-        objects=("red_box_joint",),
-        sample_objects=sample_cube,
-        contact_groups=rewards.transfer_cube_groups,
-        reward=rewards.transfer_cube_reward,
-        script=scripted.transfer_cube_script,
-    )
-)
-register(
-    TaskSpec(
         name="insertion",
         model_file="bimanual_viperx_insertion.xml",
         ee_model_file="bimanual_viperx_end_effector_insertion.xml",
@@ -102,5 +94,19 @@ register(
         contact_groups=rewards.insertion_groups,
         reward=rewards.insertion_reward,
         script=scripted.insertion_script,
+        label="Peg Insertion",
+    )
+)
+register(
+    TaskSpec(
+        name="transfer_cube",
+        model_file="bimanual_viperx_transfer_cube.xml",
+        ee_model_file="bimanual_viperx_end_effector_transfer_cube.xml",
+        objects=("red_box_joint",),
+        sample_objects=sample_cube,
+        contact_groups=rewards.transfer_cube_groups,
+        reward=rewards.transfer_cube_reward,
+        script=scripted.transfer_cube_script,
+        label="Transfer Cube",
     )
 )

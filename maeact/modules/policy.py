@@ -11,6 +11,20 @@ from typing import Any
 from tensordict.nn import TensorDictModule, TensorDictSequential
 from torch import nn
 
+from maeact.keys import (
+    ACTION,
+    ACTION_IS_PAD,
+    ACTION_PRED,
+    ENV_STATE,
+    LOGVAR,
+    MU,
+    QPOS,
+    TASK_ID,
+    TASK_LOGITS,
+    TASK_PROBS,
+    Z,
+    image_key,
+)
 from maeact.modules.backbone import ImageBackbone, ImageTokens, StateTokens
 from maeact.modules.config import ModelConfig
 from maeact.modules.cvae import LatentProjection, PosteriorEncoder
@@ -19,26 +33,13 @@ from maeact.modules.heads import SharedHead, TaskHeads
 from maeact.modules.prototype import TaskPrototype
 from maeact.modules.transformer import EncoderInputs, TransformerDecoder, TransformerEncoder
 
-QPOS = ("observation", "qpos")
-ENV_STATE = ("observation", "env_state")
-ACTION = "action"
-ACTION_IS_PAD = "action_is_pad"
-TASK_ID = "task_id"
-MU, LOGVAR, Z = ("latent", "mu"), ("latent", "logvar"), ("latent", "z")
 LATENT_TOKEN = ("latent", "token")
 FEATURES = ("backbone", "features")
 OBS_TOKENS, OBS_POS = ("tokens", "obs"), ("tokens", "obs_pos")
 ENC_TOKENS, ENC_POS, MEMORY = ("encoder", "tokens"), ("encoder", "pos"), ("encoder", "memory")
-TASK_LOGITS, TASK_PROBS = ("task", "logits"), ("task", "probs")
 QUERIES = "queries"
 HIDDEN = ("decoder", "hidden")
-ACTION_PRED = "action_pred"
 IS_PAD_PRED = "is_pad_pred"
-
-
-def image_key(camera: str) -> tuple[str, str, str]:
-    """Key of one camera's uint8 image [B, 3, H, W]."""
-    return ("observation", "images", camera)
 
 
 def build_policy(cfg: ModelConfig | Any) -> TensorDictSequential:

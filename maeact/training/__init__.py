@@ -6,7 +6,8 @@
 
 from maeact.training.dist import DistContext
 from maeact.training.feed import DatasetFeed
-from maeact.training.loop import RunFolderError, TrainingRun, assemble, derive_seed, run_folder, total_steps, train
+from maeact.training.loop import TrainingRun, assemble, derive_seed, run_folder, total_steps, train
+from maeact.training.resume import RunFolderError
 from maeact.training.stepper import TrainStepper, build_optimizer
 
 __all__ = [

@@ -233,7 +233,7 @@ class Validate(_Hook):
 class EvaluateRollouts(_Hook):
     """Selection rollouts every ``every`` steps and at the end: success per task on the selection seeds.
 
-    The seeds are disjoint from the ones ``maeact eval`` reports (``maeact.evaluate.SELECTION_SEED_BASE``), so
+    The seeds are disjoint from the ones ``maeact eval`` reports (``maeact.evaluation.SELECTION_SEED_BASE``), so
     picking a checkpoint by these rollouts does not bias the reported figures. Logs ``eval/success_<task>``,
     ``eval/episodes_<task>`` and ``eval/success_mean``; writes ``eval/step_<n>/eval.json``; keeps the checkpoint
     with the highest mean success over tasks as ``best_success.pt`` (ties go to the later step: the longer
@@ -265,7 +265,7 @@ class EvaluateRollouts(_Hook):
     def __call__(self) -> None:
         if self.every <= 0 or not self.state.due(self.every):
             return
-        from maeact.evaluate import SELECTION_SEED_BASE, evaluate
+        from maeact.evaluation import SELECTION_SEED_BASE, evaluate
 
         folder = self.out / "eval" / f"step_{self.state.step}"
         tmp = self.out / ".rollout_snapshot.pt"

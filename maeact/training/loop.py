@@ -13,7 +13,6 @@ import logging
 import math
 import os
 import random
-import shutil
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -25,16 +24,11 @@ from torchrl.trainers import LRSchedulerHook, Trainer
 
 from maeact.checkpoint import (
     capture_rng,
-    load_model_state,
-    model_field_diff,
-    read_checkpoint,
-    restore_rng,
     save_checkpoint,
 )
 from maeact.config import RecipeConfig, TrainConfig, to_dict, to_yaml
-from maeact.data.atomic import sweep_temp_files, write_atomic
+from maeact.data.atomic import write_atomic
 from maeact.data.dataset import TaskDatasets
-from maeact.data.normalize import NormStats
 from maeact.losses import MAEACTLoss, build_loss
 from maeact.modules import build_policy
 from maeact.training.dist import DistContext
@@ -51,14 +45,11 @@ from maeact.training.hooks import (
     Validate,
     truncate_scalars,
 )
+from maeact.training.resume import open_run_folder, restore_run
 from maeact.training.schedule import build_scheduler
 from maeact.training.stepper import TrainStepper, build_optimizer
 
 log = logging.getLogger(__name__)
-
-
-class RunFolderError(ValueError):
-    """The run folder cannot be used as asked (it holds another run and resume is off)."""
 
 
 def derive_seed(seed: int, stream: str, rank: int = 0) -> int:
@@ -116,9 +107,8 @@ class TrainingRun:
 class CheckpointWriter:
     """Write ``<out>/<name>`` from the live run (rank 0), with every rank's RNG state (a collective)."""
 
-    def __init__(self, run: TrainingRun, stats: NormStats, extra: dict) -> None:
+    def __init__(self, run: TrainingRun, extra: dict) -> None:
         self.run = run
-        self.stats = stats
         self.extra = extra
 
     def __call__(self, name: str) -> Path | None:
@@ -144,7 +134,7 @@ class CheckpointWriter:
             path,
             recipe=run.recipe,
             policy=run.policy,
-            stats=self.stats,
+            processor=run.dataset.processor,
             step=run.state.step,
             optimizer=optimizer,
             rng=rng,
@@ -184,39 +174,28 @@ def assemble(recipe: RecipeConfig, *, dist: DistContext | None = None, progress:
     dist = dist or DistContext()
     cfg = recipe.train
     out = run_folder(recipe)
-    payload = _resume_payload(recipe, out)
+    payload = open_run_folder(recipe, out)
     if cfg.num_threads:
         torch.set_num_threads(cfg.num_threads)
     _seed_everything(derive_seed(cfg.seed, "model"))
 
     dataset = _build_dataset(recipe, dist, progress)
-    stats = dataset.stats
-    if payload is not None:
-        stats = NormStats.from_state_dict(payload["stats"])
-        dataset.stats = stats  # the run keeps the normalisation it started with, even if data were added
     policy = _build_policy(recipe, dist.device)
-    if payload is not None:
-        load_model_state(policy, payload, out / "last.pt", fix=_resume_fix(recipe, payload, out))
-    dist.broadcast_parameters(policy)
     loss = build_loss(recipe.loss, policy, num_tasks=len(dataset.tasks))
     optimizer = build_optimizer(policy, cfg, dist.device)
-    if payload is not None:
-        optimizer.load_state_dict(payload["optimizer"])
-
     steps = total_steps(cfg, dataset.num_train_episodes, len(dataset.tasks), dist.world_size)
     state = RunState(step=0, steps=steps)
-    if payload is not None:
-        state.step = int(payload["step"])
-        state.best_val_loss = payload["best_val_loss"]
-        state.last_val_loss = payload["extra"].get("last_val_loss")
-        state.best_success = payload["extra"].get("best_success")
     ema = EMAWeights(policy, cfg.ema) if cfg.ema is not None else None
-    if ema is not None and payload is not None:
-        if payload.get("ema") is None:
-            raise RunFolderError(f"{out / 'last.pt'} was trained without train.ema: resume it with train.ema=null")
-        ema.load_model_state(payload["ema"], payload["extra"].get("ema_updates", 0))
-    scheduler = build_scheduler(optimizer, cfg, steps, state.step)
     generator = torch.Generator().manual_seed(derive_seed(cfg.seed, "batches", dist.rank))
+    extra: dict = {}
+    run = TrainingRun(recipe, out, dist, dataset, policy, loss, optimizer, None, None, state, ema=ema)  # type: ignore[arg-type]
+    if payload is not None:
+        restore_run(run, payload, generator)
+        log.info("resumed %s at step %d/%d", out / "last.pt", state.step, steps)
+    else:
+        torch.manual_seed(derive_seed(cfg.seed, "noise", dist.rank))
+    dist.broadcast_parameters(policy)
+    scheduler = build_scheduler(optimizer, cfg, steps, state.step)
     feed = DatasetFeed(
         dataset,
         cfg.batch_size,
@@ -249,10 +228,10 @@ def assemble(recipe: RecipeConfig, *, dist: DistContext | None = None, progress:
     trainer.collected_frames = state.step * feed.frames_per_batch
     trainer._optim_count = state.step  # the Trainer has no public setter for its counters
 
-    extra: dict = {}
-    loggers = _make_loggers(recipe, out, dist, payload, state.step, extra) if dist.is_main else []
-    run = TrainingRun(recipe, out, dist, dataset, policy, loss, optimizer, feed, trainer, state, loggers, ema=ema)
-    writer = CheckpointWriter(run, stats, extra)
+    run.feed, run.trainer = feed, trainer
+    run.loggers = _make_loggers(recipe, out, dist, payload, state.step, extra) if dist.is_main else []
+    loggers = run.loggers
+    writer = CheckpointWriter(run, extra)
     StepCounter(state).register(trainer)
     if ema is not None:
         UpdateEMA(ema).register(trainer)
@@ -290,92 +269,12 @@ def assemble(recipe: RecipeConfig, *, dist: DistContext | None = None, progress:
         ).register(trainer)
     SaveCheckpoints(state, cfg.ckpt_every, writer).register(trainer)
 
-    if payload is not None:
-        rngs = payload["rng"]
-        if len(rngs) == dist.world_size:
-            restore_rng(rngs[dist.rank], generator)
-        else:
-            log.warning(
-                "last.pt holds RNG states of %d processes, this job has %d: batches and noise are reseeded, "
-                "so the continuation differs from an uninterrupted run",
-                len(rngs),
-                dist.world_size,
-            )
-        log.info("resumed %s at step %d/%d", out / "last.pt", state.step, steps)
-    else:
-        torch.manual_seed(derive_seed(cfg.seed, "noise", dist.rank))
     if dist.is_main:
         _describe(recipe, dataset, steps, dist, out)
     return run
 
 
 # -- pieces ----------------------------------------------------------------------------------------------------
-def _resume_payload(recipe: RecipeConfig, out: Path) -> dict | None:
-    """Open the run folder: the resume checkpoint's payload, or None for a new run (which starts clean).
-
-    Leftovers of interrupted writes are swept first. A folder whose run was killed before its first
-    ``last.pt`` holds metrics but no resume point: ``resume=true`` starts it over and discards those files
-    (never a mix of old and new rows); without ``resume`` it is refused. Resuming with changed optimisation
-    settings is refused with the list of differences (the record must say what was trained).
-    """
-    removed = sweep_temp_files(out, extra=(".rollout_snapshot.pt",))
-    if removed:
-        log.info("removed %d leftover temporary file(s) of an interrupted write in %s", len(removed), out)
-    last = out / "last.pt"
-    if last.exists():
-        if not recipe.resume:
-            raise RunFolderError(
-                f"run folder {out} already holds last.pt; continue it with resume=true, "
-                "or train into another folder with out=<folder>"
-            )
-        payload = read_checkpoint(last)
-        changed = optimisation_changes(payload["recipe"].get("train", {}), to_dict(recipe)["train"])
-        if changed:
-            raise RunFolderError(
-                f"resume=true with changed optimisation settings ({'; '.join(changed)}): resume with the "
-                f"run's own values (see {out / 'config.yaml'}), or train into a new out= folder"
-            )
-        return payload
-    stale = [out / n for n in ("metrics", "eval", "best.pt", "best_success.pt") if (out / n).exists()]
-    if stale:
-        if not recipe.resume:
-            raise RunFolderError(
-                f"run folder {out} holds files of a run that stopped before its first checkpoint "
-                f"({', '.join(p.name for p in stale)}); resume=true starts it over (discarding them), "
-                "or train into another folder with out=<folder>"
-            )
-        log.warning("%s has no last.pt: starting the run over and discarding %s", out, [p.name for p in stale])
-        for p in stale:
-            shutil.rmtree(p) if p.is_dir() else p.unlink()
-    elif recipe.resume:
-        log.info("resume=true but %s has no last.pt: starting a new run", out)
-    return None
-
-
-OPTIMISATION_FIELDS = ("lr", "lr_backbone", "weight_decay", "batch_size", "grad_clip", "lr_schedule",
-                       "warmup_steps", "lr_min_ratio", "ema", "grad_method", "seed", "amp")  # fmt: skip
-"""``train.*`` fields a resumed run must keep: the restored optimiser, schedule and streams embody them."""
-
-
-def optimisation_changes(saved: dict, current: dict) -> list[str]:
-    """``train.<field>: saved -> current`` for every optimisation setting that differs (steps too when the
-    schedule depends on them: a cosine decay is laid out over the run's length)."""
-    fields = list(OPTIMISATION_FIELDS)
-    if current.get("lr_schedule") == "cosine":
-        fields += ["steps", "epochs"]
-    return [
-        f"train.{name}: {saved.get(name)!r} -> {current.get(name)!r}"
-        for name in fields
-        if name in saved and saved.get(name) != current.get(name)
-    ]
-
-
-def _resume_fix(recipe: RecipeConfig, payload: dict, out: Path) -> str:
-    diff = model_field_diff(payload["recipe"].get("model", {}), to_dict(recipe)["model"])
-    what = f" ({'; '.join(diff[:3])})" if diff else ""
-    return f"this recipe builds another model{what}: resume with the recipe of that run, or pick a new out= folder"
-
-
 def _seed_everything(seed: int) -> None:
     torch.manual_seed(seed)
     np.random.seed(seed % 2**32)

@@ -1,4 +1,4 @@
-"""Rerun recordings of episodes: dataset demonstrations (`maeact view`) and policy rollouts (the evaluator).
+"""Writing Rerun recordings of episodes: dataset demonstrations (`maeact view`) and policy rollouts.
 
 One ``.rrd`` file holds ONE recording with any number of episodes, each under its own entity prefix
 ``episode_<k>/`` (k = 0, 1, ... in the order they were logged), so a whole evaluation or dataset opens as one
@@ -23,9 +23,7 @@ The file is written atomically (temp file + rename on `close`), so a crashed eva
 truncated recording behind, and a default blueprint (cameras in a row, a qpos-vs-action plot per joint, task
 probabilities and reward) is sent on `close`, built from what was actually logged.
 
-Reading back: rerun 0.41 has no ``rerun.dataframe`` module any more, and its DataFusion reader
-(``ChunkStore.reader``) needs the optional ``datafusion`` package; `Recording` reads through the chunk API
-(``rerun.chunk.RrdReader``), which needs only pyarrow.
+Reading back is `maeact.recording.reader.Recording`; `maeact view` is `maeact.recording.view`.
 """
 
 from __future__ import annotations
@@ -33,21 +31,19 @@ from __future__ import annotations
 import io
 import logging
 import uuid
-from collections.abc import Iterator, Mapping, Sequence
-from dataclasses import dataclass, field
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from types import TracebackType
 from typing import Any
 
 import numpy as np
-import pyarrow as pa
 import rerun as rr
-import rerun.blueprint as rrb
 from PIL import Image as PILImage
 
 from maeact.data.atomic import atomic_path
-from maeact.data.hdf5 import Episode, list_episodes, read_episode
+from maeact.data.hdf5 import Episode
 from maeact.envs.robot import ACTION_DIM, CONTROL_DT
+from maeact.recording.blueprint import JOINT_NAMES, EpisodeLayout, default_blueprint
 
 log = logging.getLogger(__name__)
 
@@ -58,36 +54,9 @@ DEFAULT_JPEG_QUALITY = 90
 """JPEG quality of logged frames (None: raw RGB). Measured on a 480x640 sim frame: 11 KB a step in the .rrd at
 quality 90 vs 30 KB raw (rerun LZ4-compresses raw frames; a viewer holds them decoded, 922 KB each)."""
 
-_ARM_JOINTS = ("waist", "shoulder", "elbow", "forearm_roll", "wrist_angle", "wrist_rotate", "gripper")
-JOINT_NAMES: tuple[str, ...] = tuple(f"{side}_{joint}" for side in ("left", "right") for joint in _ARM_JOINTS)
-"""Names of the 14 qpos / action entries, in the policy-facing order of `maeact.envs.robot`."""
-assert len(JOINT_NAMES) == ACTION_DIM
-
 _QPOS_COLOR = (31, 119, 180)
 _ACTION_COLOR = (255, 127, 14)
 _PALETTE = ((44, 160, 44), (214, 39, 40), (148, 103, 189), (140, 86, 75), (227, 119, 194), (127, 127, 127))
-
-
-def episode_prefix(index: int) -> str:
-    """Entity prefix of the `index`-th episode of a recording."""
-    return f"episode_{index}"
-
-
-@dataclass
-class _Layout:
-    """What one episode logged, so the blueprint shows exactly that."""
-
-    index: int
-    meta: dict[str, Any] = field(default_factory=dict)
-    cameras: list[str] = field(default_factory=list)
-    tasks: list[str] = field(default_factory=list)
-    has_chunk: bool = False
-    has_reward: bool = False
-    has_success: bool = False
-
-    @property
-    def prefix(self) -> str:
-        return episode_prefix(self.index)
 
 
 class EpisodeRecorder:
@@ -110,6 +79,7 @@ class EpisodeRecorder:
         ...     for t in range(3):
         ...         rec.log_step(t, qpos=np.zeros(14), action=np.zeros(14), task_probs={"transfer_cube": 0.9})
         ...     rec.end_episode(success=False)
+        >>> from maeact.recording import Recording
         >>> Recording(out).scalars("episode_0/task_probs/transfer_cube")[0].tolist()
         [0, 1, 2]
     """
@@ -124,8 +94,8 @@ class EpisodeRecorder:
     ):
         self.out = Path(out)
         self.jpeg_quality = jpeg_quality
-        self._episodes: list[_Layout] = []
-        self._current: _Layout | None = None
+        self._episodes: list[EpisodeLayout] = []
+        self._current: EpisodeLayout | None = None
         self._closed = False
         self._atomic = atomic_path(self.out)
         tmp = self._atomic.__enter__()
@@ -144,7 +114,7 @@ class EpisodeRecorder:
         if self._current is not None:
             self.end_episode()
         self._check_open()
-        self._current = _Layout(len(self._episodes), meta=dict(meta))
+        self._current = EpisodeLayout(len(self._episodes), meta=dict(meta))
         self._episodes.append(self._current)
         self._log_joint_styles(self._current)
         return self._current.index
@@ -215,6 +185,8 @@ class EpisodeRecorder:
         cameras: Sequence[str] | None = None,
         task_probs: Mapping[str, Any] | None = None,
         reward: Any | None = None,
+        success: Any | None = None,
+        action_chunks: Sequence[Any | None] | None = None,
         **meta: Any,
     ) -> int:
         """Log a complete episode column-wise (`rr.send_columns`: one call per entity, fast). Returns k.
@@ -222,7 +194,9 @@ class EpisodeRecorder:
         Args:
             episode: a demonstration (`maeact.data.hdf5.read_episode`) or a finished rollout.
             cameras: cameras to log (default: all the episode holds).
-            task_probs: task name -> (T,) probabilities. reward: (T,) reward stages.
+            task_probs: task name -> (T,) probabilities. reward: (T,) reward stages. success: (T,) 0/1.
+            action_chunks: per step, the (C, 14) chunk predicted there or None (bar charts are logged per step:
+                rerun 0.41's ``BarChart.columns`` takes one tensor per call).
             meta: merged over ``episode.attrs`` into the episode's metadata.
         """
         k = self.begin_episode(**{**episode.attrs, **meta})
@@ -244,6 +218,19 @@ class EpisodeRecorder:
         if reward is not None:
             ep.has_reward = True
             self._send_scalars(f"{ep.prefix}/reward", index, _series(reward, n, "reward"))
+        if success is not None:
+            ep.has_success = True
+            self._send_scalars(f"{ep.prefix}/success", index, _series(success, n, "success"))
+        for t, chunk in enumerate(action_chunks or []):
+            if chunk is None:
+                continue
+            ep.has_chunk = True
+            self.stream.set_time("step", sequence=t)
+            self.stream.set_time("sim_time", duration=t * CONTROL_DT)
+            for name, future in zip(JOINT_NAMES, _chunk(chunk).T, strict=True):
+                self.stream.log(
+                    f"{ep.prefix}/action_chunk/{name}", rr.BarChart(future, color=_ACTION_COLOR), strict=True
+                )
         self.end_episode()
         return k
 
@@ -288,7 +275,7 @@ class EpisodeRecorder:
         if self._closed:
             raise RuntimeError(f"recorder for {self.out} is closed; create a new EpisodeRecorder")
 
-    def _require_episode(self) -> _Layout:
+    def _require_episode(self) -> EpisodeLayout:
         self._check_open()
         if self._current is None:
             raise RuntimeError("no open episode: call begin_episode() before log_step()/end_episode()")
@@ -320,20 +307,20 @@ class EpisodeRecorder:
         columns = rr.Scalars.columns(scalars=np.asarray(values, dtype=np.float64))
         self.stream.send_columns(entity, indexes=index, columns=columns, strict=True)
 
-    def _log_joint_styles(self, ep: _Layout) -> None:
+    def _log_joint_styles(self, ep: EpisodeLayout) -> None:
         for name in JOINT_NAMES:
             for group, color in (("qpos", _QPOS_COLOR), ("action", _ACTION_COLOR)):
                 style = rr.SeriesLines(names=group, colors=color)
                 self.stream.log(f"{ep.prefix}/{group}/{name}", style, static=True, strict=True)
 
-    def _log_task_style(self, ep: _Layout, task: str) -> None:
+    def _log_task_style(self, ep: EpisodeLayout, task: str) -> None:
         if task in ep.tasks:
             return
         ep.tasks.append(task)
         style = rr.SeriesLines(names=task, colors=_PALETTE[(len(ep.tasks) - 1) % len(_PALETTE)])
         self.stream.log(f"{ep.prefix}/task_probs/{task}", style, static=True, strict=True)
 
-    def _log_meta(self, ep: _Layout) -> None:
+    def _log_meta(self, ep: EpisodeLayout) -> None:
         meta = {k: _plain(v) for k, v in ep.meta.items()}
         rows = "\n".join(f"| {k} | {v} |" for k, v in meta.items())
         text = f"## {ep.prefix}\n\n| key | value |\n| --- | --- |\n{rows}\n"
@@ -345,50 +332,6 @@ class EpisodeRecorder:
 
 class _Aborted(Exception):
     """Raised into the atomic write to make it discard the temporary file."""
-
-
-# -- blueprint ------------------------------------------------------------------------------------------------
-def default_blueprint(episodes: Sequence[_Layout]) -> rrb.Blueprint:
-    """One tab per episode: cameras in a row, qpos vs action per joint (a 2 x 7 grid), task probs and reward."""
-    tabs = [_episode_view(ep) for ep in episodes]
-    return rrb.Blueprint(rrb.Tabs(*tabs), rrb.TimePanel(state="expanded"), auto_views=False)
-
-
-def _episode_view(ep: _Layout) -> rrb.Container:
-    root = f"/{ep.prefix}"
-    rows: list[rrb.Container | rrb.View] = []
-    shares: list[float] = []
-    if ep.cameras:
-        rows.append(rrb.Horizontal(*[rrb.Spatial2DView(name=c, origin=f"{root}/camera/{c}") for c in ep.cameras]))
-        shares.append(2.0)
-    joints: rrb.Container = rrb.Grid(
-        *[
-            rrb.TimeSeriesView(name=j, origin=root, contents=[f"$origin/qpos/{j}", f"$origin/action/{j}"])
-            for j in JOINT_NAMES
-        ],
-        grid_columns=len(_ARM_JOINTS),
-        name="qpos vs action",
-    )
-    if ep.has_chunk:
-        chunks = rrb.Grid(
-            *[rrb.BarChartView(name=j, origin=f"{root}/action_chunk/{j}") for j in JOINT_NAMES],
-            grid_columns=len(_ARM_JOINTS),
-            name="predicted chunk",
-        )
-        joints = rrb.Tabs(joints, chunks)
-    rows.append(joints)
-    shares.append(3.0)
-    bottom: list[rrb.View] = []
-    if ep.tasks:
-        probs_axis = rrb.ScalarAxis(range=(0.0, 1.0))
-        bottom.append(rrb.TimeSeriesView(name="task probabilities", origin=f"{root}/task_probs", axis_y=probs_axis))
-    if ep.has_reward or ep.has_success:
-        contents = [p for p, has in (("$origin/reward", ep.has_reward), ("$origin/success", ep.has_success)) if has]
-        bottom.append(rrb.TimeSeriesView(name="reward", origin=root, contents=contents))
-    bottom.append(rrb.TextDocumentView(name="episode", origin=f"{root}/meta"))
-    rows.append(rrb.Horizontal(*bottom))
-    shares.append(1.5)
-    return rrb.Vertical(*rows, row_shares=shares, name=ep.prefix.replace("_", " "))
 
 
 # -- conversions ----------------------------------------------------------------------------------------------
@@ -443,151 +386,3 @@ def _plain(value: Any) -> str | int | float | bool:
 def _remember(items: list[str], item: str) -> None:
     if item not in items:
         items.append(item)
-
-
-# -- datasets -> .rrd (`maeact view`) -------------------------------------------------------------------------
-def record_dataset_episode(
-    path_or_episode: str | Path | Episode,
-    out_rrd: str | Path,
-    *,
-    cameras: Sequence[str] | None = None,
-    jpeg_quality: int | None = DEFAULT_JPEG_QUALITY,
-) -> Path:
-    """Write one demonstration (an ``episode_<i>.hdf5`` file or an `Episode`) to `out_rrd` as ``episode_0``."""
-    if isinstance(path_or_episode, Episode):
-        episode, source = path_or_episode, {}
-    else:
-        episode, source = read_episode(path_or_episode, cameras=cameras), {"source": Path(path_or_episode).name}
-    with EpisodeRecorder(out_rrd, jpeg_quality=jpeg_quality) as rec:
-        rec.log_episode(episode, cameras=cameras, **source)
-    return Path(out_rrd)
-
-
-def run_view(target: Path, out: Path | None, episodes: int | None, cameras: list[str] | None) -> Path:
-    """`maeact view`: episodes of a dataset folder (or one ``.hdf5`` file) -> one ``.rrd``; returns its path.
-
-    The default output sits next to the data: ``<folder>/episodes.rrd`` or ``<file>.rrd``.
-    """
-    target = Path(target)
-    files = _episode_files(target)
-    if episodes is not None:
-        if episodes < 1:
-            raise ValueError(f"--episodes must be >= 1, got {episodes}")
-        files = files[:episodes]
-    out = Path(out) if out is not None else (target / "episodes.rrd" if target.is_dir() else target.with_suffix(".rrd"))
-    with EpisodeRecorder(out, recording_name=target.name) as rec:
-        for path in files:
-            rec.log_episode(read_episode(path, cameras=cameras), cameras=cameras, source=path.name)
-    log.info("open it with: rerun %s", out)
-    return out
-
-
-def _episode_files(target: Path) -> list[Path]:
-    if not target.exists():
-        raise FileNotFoundError(
-            f"{target} does not exist; pass a dataset folder of episode_<i>.hdf5 files or one such file"
-        )
-    if target.is_dir():
-        files = list_episodes(target)
-        if not files:
-            raise ValueError(f"{target} holds no episode_<i>.hdf5 files; collect some with `maeact collect`")
-        return files
-    if target.suffix != ".hdf5":
-        raise ValueError(f"{target} is not an episode file (expected .hdf5); pass an episode_<i>.hdf5 or its folder")
-    return [target]
-
-
-# -- reading back ---------------------------------------------------------------------------------------------
-class Recording:
-    """A saved ``.rrd`` read back through rerun's chunk API (chunks load lazily, only for the entity asked for).
-
-    Examples:
-        >>> import tempfile
-        >>> out = Path(tempfile.mkdtemp()) / "r.rrd"
-        >>> with EpisodeRecorder(out) as rec:
-        ...     _ = rec.begin_episode(task="insertion")
-        ...     rec.log_step(0, qpos=np.arange(14), reward=1)
-        >>> rec = Recording(out)
-        >>> rec.scalars("episode_0/qpos/left_shoulder")[1].tolist(), rec.metadata(0)["task"]
-        ([1.0], 'insertion')
-    """
-
-    def __init__(self, path: str | Path):
-        self.path = Path(path)
-        if not self.path.is_file():
-            raise FileNotFoundError(f"recording {self.path} does not exist; write one with `maeact view` or eval")
-        self._reader = rr.chunk.RrdReader(self.path)
-        self._store = self._reader.store()
-
-    def entities(self) -> dict[str, int]:
-        """Entity path (no leading slash) -> number of rows on the ``step`` timeline (reads every chunk)."""
-        rows: dict[str, int] = {}
-        for chunk in self._store.stream().filter(has_timeline="step"):
-            path = chunk.entity_path.lstrip("/")
-            rows[path] = rows.get(path, 0) + chunk.num_rows
-        return rows
-
-    def episodes(self) -> list[int]:
-        """Episode indices k present (``episode_<k>/...``)."""
-        found = {int(p.split("/")[0].removeprefix("episode_")) for p in self.entities() if p.startswith("episode_")}
-        return sorted(found)
-
-    def column(self, entity: str, component: str) -> tuple[np.ndarray, list]:
-        """(steps, values) of one component (e.g. ``"Scalars:scalars"``) of one entity, ordered by step."""
-        steps: list[int] = []
-        values: list = []
-        for batch in self._batches(entity, has_timeline="step"):
-            if component not in batch.schema.names:
-                continue
-            steps.extend(batch.column("step").to_pylist())
-            values.extend(batch.column(component).to_pylist())
-        order = np.argsort(np.asarray(steps, dtype=np.int64), kind="stable")
-        return np.asarray(steps, dtype=np.int64)[order], [values[i] for i in order]
-
-    def scalars(self, entity: str) -> tuple[np.ndarray, np.ndarray]:
-        """(steps, values) of a `rr.Scalars` entity such as ``episode_0/qpos/left_waist``."""
-        steps, values = self.column(entity, "Scalars:scalars")
-        return steps, np.asarray([v[0] for v in values], dtype=np.float64)
-
-    def task_probs(self, episode: int = 0) -> tuple[np.ndarray, dict[str, np.ndarray]]:
-        """(steps, task name -> probabilities) of one episode; empty when none were logged."""
-        prefix = f"{episode_prefix(episode)}/task_probs/"
-        names = sorted(p.removeprefix(prefix) for p in self.entities() if p.startswith(prefix))
-        series = {name: self.scalars(prefix + name) for name in names}
-        steps = next(iter(series.values()))[0] if series else np.zeros(0, dtype=np.int64)
-        return steps, {name: values for name, (_, values) in series.items()}
-
-    def action_chunk(self, episode: int, step: int) -> np.ndarray:
-        """The (C, 14) chunk predicted at `step` (rows: steps ``step .. step + C - 1``)."""
-        cols = []
-        for name in JOINT_NAMES:
-            steps, charts = self.column(f"{episode_prefix(episode)}/action_chunk/{name}", "BarChart:values")
-            hits = [c for s, c in zip(steps, charts, strict=True) if s == step]
-            if not hits:
-                raise KeyError(f"{self.path}: no action chunk at step {step} of episode {episode}")
-            cols.append(hits[-1][0]["buffer"])
-        return np.asarray(cols, dtype=np.float32).T
-
-    def metadata(self, episode: int = 0) -> dict[str, Any]:
-        """The static metadata of one episode (task, seed, success, ...)."""
-        meta: dict[str, Any] = {}
-        for batch in self._batches(f"{episode_prefix(episode)}/meta", is_static=True):
-            for name in batch.schema.names:
-                if not name.startswith(("rerun.", "TextDocument:")):
-                    meta[name] = batch.column(name).to_pylist()[-1][0]
-        return meta
-
-    def blueprint_names(self) -> list[str]:
-        """Display names of the views and containers in the recording's blueprint."""
-        names: list[str] = []
-        for store in self._reader.blueprints():
-            for chunk in rr.chunk.RrdReader(self.path).stream(store=store):
-                batch = chunk.to_record_batch()
-                for col in batch.schema.names:
-                    if col.endswith(":display_name"):
-                        names.extend(v[0] for v in batch.column(col).to_pylist() if v)
-        return names
-
-    def _batches(self, entity: str, **where: Any) -> Iterator[pa.RecordBatch]:
-        for chunk in self._store.stream().filter(content=f"/{entity.lstrip('/')}", **where):
-            yield chunk.to_record_batch()

@@ -1,0 +1,161 @@
+"""`maeact eval`: the paper's evaluation protocol on a checkpoint (REFERENCE.md, Evaluation protocol).
+
+Episodes last 400 steps (no early stop); success = the task's top reward stage; return = sum of rewards. The
+scene is rendered as the policy's training data was (the checkpoint's processor knows how), unless told
+otherwise. Jobs run inline or in a pool of worker processes (results do not depend on the count).
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+import torch
+from tqdm.auto import tqdm
+
+from maeact.data.atomic import write_json
+from maeact.envs.tasks import get_task
+from maeact.evaluation.report import build_report, results_table
+from maeact.evaluation.rollout import (
+    EVAL_SEED_BASE,
+    SEED_STRIDE,
+    EpisodeJob,
+    EpisodeResult,
+    eval_seeds,
+    run_episode,
+    worker_init,
+)
+
+
+def evaluate(
+    ckpt: str | Path,
+    *,
+    tasks: Sequence[str] | None = None,
+    episodes: int = 50,
+    seeds: int = 3,
+    temporal_ensemble: str = "both",
+    workers: int = 1,
+    record: int = 0,
+    out: str | Path | None = None,
+    render_size: tuple[int, int] | None = None,
+    shadows: bool | None = None,
+    max_steps: int | None = None,
+    progress: bool = True,
+    seed_base: int = EVAL_SEED_BASE,
+    shard: tuple[int, int] | None = None,
+) -> dict:
+    """Evaluate a checkpoint; writes ``eval.json`` and ``table.md`` (and ``rollouts.rrd`` with ``record``).
+
+    ``shard=(i, n)`` runs only every n-th episode job starting at the i-th (0-based), a deterministic slice of
+    the same protocol: `maeact.evaluation.merge_reports` of all n shards equals the unsharded run.
+    Returns the results dictionary (see ``eval.json``).
+    """
+    from maeact.checkpoint import read_checkpoint, recipe_from_dict
+    from maeact.processor import PolicyProcessor
+
+    ckpt = str(Path(ckpt))
+    if not Path(ckpt).is_file():
+        raise FileNotFoundError(f"checkpoint {ckpt} does not exist; train one with `maeact train recipe=...`")
+    payload = read_checkpoint(ckpt)
+    recipe = recipe_from_dict(payload["recipe"])
+    processor = PolicyProcessor.from_state_dict(payload["processor"])
+    tasks = list(tasks or recipe.data.tasks)
+    for t in tasks:
+        get_task(t)
+    modes = {"on": [True], "off": [False], "both": [True, False]}.get(temporal_ensemble)
+    if modes is None:
+        raise ValueError(f"--temporal-ensemble must be on|off|both, got {temporal_ensemble!r}")
+    if episodes < 1 or seeds < 1:
+        raise ValueError(f"evaluation needs >= 1 episode and >= 1 seed, got episodes={episodes}, seeds={seeds}")
+    if episodes >= SEED_STRIDE:
+        raise ValueError(f"at most {SEED_STRIDE - 1} episodes per seed (seed groups are {SEED_STRIDE} apart)")
+    out = Path(out) if out else Path(ckpt).parent / "eval"
+    seed_list = eval_seeds(seeds, seed_base)
+    jobs = []
+    for task in tasks:
+        size, shade = processor.render_settings(task)
+        size = render_size or size
+        shade = shadows if shadows is not None else shade
+        for te in modes:
+            for s in seed_list:
+                for i in range(episodes):
+                    rec = te == modes[0] and s == seed_list[0] and i < record
+                    jobs.append(EpisodeJob(ckpt, task, s, i, te, tuple(size), shade, max_steps, rec))
+    if shard is not None:
+        index, count = shard
+        if not 0 <= index < count:
+            raise ValueError(f"--shard must be i/n with 0 <= i < n, got {index}/{count}")
+        jobs = jobs[index::count]
+    results = _run(jobs, workers, progress)
+    report = build_report(ckpt, payload, recipe, tasks, modes, seed_list, episodes, results, max_steps)
+    del payload
+    if shard is not None:
+        report["shard"] = list(shard)
+    out.mkdir(parents=True, exist_ok=True)
+    recorded = [r for r in results if r.frames is not None]
+    if recorded:
+        report["recording"] = str(_record(recorded, out / "rollouts.rrd", list(recipe.data.tasks)))
+    write_json(out / "eval.json", report)
+    (out / "table.md").write_text(results_table([report]) + "\n")
+    report["out"] = str(out)
+    return report
+
+
+def _run(jobs: list[EpisodeJob], workers: int, progress: bool) -> list[EpisodeResult]:
+    results: list[EpisodeResult] = []
+    with tqdm(total=len(jobs), desc="evaluate", unit="ep", disable=not progress) as bar:
+        if workers > 1:
+            with mp.get_context("spawn").Pool(workers, initializer=worker_init) as pool:
+                for r in pool.imap(run_episode, jobs):
+                    results.append(r)
+                    bar.update(1)
+            return results
+        threads = torch.get_num_threads()
+        worker_init()  # as in a worker: one thread
+        try:
+            for job in jobs:
+                results.append(run_episode(job))
+                bar.update(1)
+        finally:
+            torch.set_num_threads(threads)
+    return results
+
+
+def _record(results: list[EpisodeResult], path: Path, task_names: list[str]) -> Path:
+    """One recording, one entity prefix per recorded episode, each logged by columns (`maeact.recording`)."""
+    from maeact.data.hdf5 import Episode
+    from maeact.recording import EpisodeRecorder
+
+    with EpisodeRecorder(path, recording_name="maeact eval") as rec:
+        for r in results:
+            f = r.frames
+            assert f is not None
+            cameras = list(f["images"][0]) if f["images"] else []
+            qpos = np.stack(f["qpos"]).astype(np.float32)
+            episode = Episode(
+                qpos=qpos,
+                qvel=np.zeros_like(qpos),
+                action=np.stack(f["action"]).astype(np.float32),
+                images={c: np.stack([frame[c] for frame in f["images"]]) for c in cameras},
+            )
+            probs = f["probs"]
+            task_probs = None
+            if probs and probs[0] is not None:
+                table = np.stack([p if p is not None else np.full(len(task_names), np.nan) for p in probs])
+                task_probs = {name: table[:, i] for i, name in enumerate(task_names)}
+            rec.log_episode(
+                episode,
+                task_probs=task_probs,
+                reward=np.asarray(f["reward"]),
+                success=np.asarray(f["success"], dtype=np.float64),
+                action_chunks=f["chunk"],
+                task=r.task,
+                seed=r.seed + r.episode,
+                temporal_ensemble=r.temporal_ensemble,
+                success_episode=r.success,
+                max_reward=r.max_reward,
+                episode_return=r.episode_return,
+            )
+    return path

@@ -1,0 +1,139 @@
+"""What an evaluation reports: per-task summaries over seeds, eval.json, shard merging, the paper's table."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import statistics
+from collections.abc import Sequence
+from dataclasses import asdict
+from pathlib import Path
+
+import maeact
+from maeact.envs.tasks import TASKS, get_task
+from maeact.evaluation.rollout import EpisodeResult
+
+MODES = {True: "te", False: "no_te"}
+"""Temporal ensemble on/off -> the summary key."""
+
+
+def checkpoint_hash(path: str | Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def summarize(results: list[EpisodeResult], seeds: list[int]) -> dict:
+    """mean +- std over seeds of the per-seed success rate, return, stage shares, prototype accuracy."""
+    per_seed = []
+    for s in seeds:
+        rs = [r for r in results if r.seed == s]
+        if not rs:
+            continue
+        acc = [r.task_accuracy for r in rs if r.task_accuracy is not None]
+        top = get_task(rs[0].task).max_reward
+        per_seed.append(
+            {
+                "success": sum(r.success for r in rs) / len(rs),
+                "return": sum(r.episode_return for r in rs) / len(rs),
+                **{f"stage_{k}": sum(r.max_reward >= k for r in rs) / len(rs) for k in range(1, top + 1)},
+                **({"task_accuracy": sum(acc) / len(acc)} if acc else {}),
+            }
+        )
+    out = {"episodes": len(results), "seeds": len(per_seed)}
+    for key in per_seed[0] if per_seed else []:
+        values = [p[key] for p in per_seed]
+        out[key] = {"mean": statistics.fmean(values), "std": statistics.pstdev(values), "per_seed": values}
+    return out
+
+
+def summaries(results: list[EpisodeResult], tasks: Sequence[str], modes: Sequence[bool], seeds: list[int]) -> dict:
+    """task -> ``te`` / ``no_te`` -> :func:`summarize`."""
+    return {
+        task: {MODES[te]: summarize([r for r in results if r.task == task and r.temporal_ensemble == te], seeds)
+               for te in modes}
+        for task in tasks
+    }  # fmt: skip
+
+
+def build_report(ckpt, payload: dict, recipe, tasks, modes, seeds, episodes, results, max_steps) -> dict:
+    """The eval.json document of one evaluation."""
+    from maeact.config import to_dict
+
+    return {
+        "checkpoint": str(ckpt),
+        "checkpoint_sha256": checkpoint_hash(ckpt),
+        "checkpoint_step": int(payload["step"]),
+        "weights": "ema" if payload.get("ema") is not None else "raw",
+        "name": recipe.name,
+        "maeact_version": maeact.__version__,
+        "protocol": {"episodes_per_seed": episodes, "seeds": seeds, "max_steps": max_steps or 400},
+        "recipe": to_dict(recipe),
+        "summary": summaries(results, tasks, modes, seeds),
+        "episodes": [episode_record(r) for r in results],
+    }
+
+
+def episode_record(r: EpisodeResult) -> dict:
+    return {k: v for k, v in asdict(r).items() if k != "frames"}
+
+
+def merge_reports(reports: Sequence[dict]) -> dict:
+    """One report from the shards of one evaluation (``evaluate(..., shard=(i, n))`` for i < n).
+
+    The shards must share checkpoint (sha256), protocol and name, and together hold every episode once; the
+    summary is recomputed from the merged episodes, so it equals the unsharded run's.
+    """
+    if not reports:
+        raise ValueError("nothing to merge: give the eval.json of every shard")
+    reports = sorted(reports, key=lambda r: tuple(r.get("shard") or (0, 1)))
+    first = reports[0]
+    for key in ("checkpoint_sha256", "protocol", "name"):
+        if len({json.dumps(r.get(key), sort_keys=True) for r in reports}) > 1:
+            raise ValueError(f"the shards differ in {key!r}: they are not shards of one evaluation")
+    shards = sorted(tuple(r.get("shard") or (0, 1)) for r in reports)
+    count = shards[0][1]
+    if shards != [(i, count) for i in range(count)]:
+        raise ValueError(f"need every shard of {count} exactly once, got {['/'.join(map(str, s)) for s in shards]}")
+    results = [EpisodeResult(**e) for r in reports for e in r["episodes"]]
+    keys = [(r.task, r.temporal_ensemble, r.seed, r.episode) for r in results]
+    if len(set(keys)) != len(keys):
+        raise ValueError("the shards hold the same episode twice")
+    tasks = list(dict.fromkeys(r.task for r in results))
+    modes = sorted({r.temporal_ensemble for r in results}, reverse=True)
+    order = {key: i for i, key in enumerate((t, te) for t in tasks for te in modes)}
+    results.sort(key=lambda r: (order[(r.task, r.temporal_ensemble)], r.seed, r.episode))
+    merged = {k: v for k, v in first.items() if k not in ("shard", "out", "recording")}
+    merged["summary"] = summaries(results, tasks, modes, first["protocol"]["seeds"])
+    merged["episodes"] = [episode_record(r) for r in results]
+    merged["merged_from"] = count
+    return merged
+
+
+def _cell(stat: dict | None, key: str, digits: int = 2) -> str:
+    if not stat or key not in stat:
+        return "-"
+    return f"{stat[key]['mean']:.{digits}f}±{stat[key]['std']:.{digits}f}"
+
+
+def results_table(reports: list[dict], tasks: Sequence[str] | None = None) -> str:
+    """The paper's Table 1/3 layout (success rate and reward, with / without temporal ensemble, per task).
+
+    Columns are the reports' tasks in registry order (or ``tasks``); a report without a task shows ``-``.
+    """
+    if tasks is None:
+        present = {t for rep in reports for t in rep["summary"]}
+        tasks = [t for t in TASKS if t in present or not present]  # registry order (the paper's: insertion first)
+    columns = [(t, mode, m) for t in tasks for mode in ("w/ TE", "w/o TE") for m in ("Success", "Reward")]
+    head = "| Model | " + " | ".join(f"{get_task(t).label or t} {mode} {m}" for t, mode, m in columns)
+    lines = [head + " |", "|" + " --- |" * (1 + 4 * len(tasks))]
+    for rep in reports:
+        cells = []
+        for t in tasks:
+            for mode in ("te", "no_te"):
+                stat = rep["summary"].get(t, {}).get(mode)
+                cells += [_cell(stat, "success"), _cell(stat, "return", digits=1)]
+        lines.append(f"| {rep['name']} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)

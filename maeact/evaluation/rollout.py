@@ -1,0 +1,168 @@
+"""One evaluation episode: the job that names it, the worker that runs it, the result it yields.
+
+Episode i of seed group s starts from the object poses drawn with seed ``s + i``, so a rerun gives the same
+episodes. Each worker process holds one :class:`RolloutWorker` (its policy and envs, loaded once) and runs whole
+episodes at batch 1: results are identical for any number of workers (batching several envs through one network
+changes floating-point results with the batch size, and 400 steps of contact-rich physics amplify that).
+"""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from maeact.envs.tasks import get_task
+
+EVAL_SEED_BASE = 100_000
+"""Reported evaluation seeds (100000, 200000, ...): far from the collection seeds (0, 1, 2, ...), so no start
+pose is a training one."""
+SELECTION_SEED_BASE = 50_000
+"""Selection seeds (50000, 150000, ...) of the training-time rollouts that pick ``best_success.pt``: disjoint
+from the reported ones (< 50000 episodes per seed), so a checkpoint is never chosen on the episodes it is
+reported on."""
+SEED_STRIDE = 100_000
+
+
+def eval_seeds(n: int, base: int = EVAL_SEED_BASE) -> list[int]:
+    """The first seed of each of ``n`` seed groups; episode i of group s starts from seed ``s + i``."""
+    return [base + SEED_STRIDE * j for j in range(n)]
+
+
+@dataclass(frozen=True)
+class EpisodeJob:
+    ckpt: str
+    task: str
+    seed: int
+    episode: int
+    temporal_ensemble: bool
+    render_size: tuple[int, int] | None
+    shadows: bool
+    max_steps: int | None = None
+    record: bool = False
+
+
+@dataclass
+class EpisodeResult:
+    task: str
+    seed: int
+    episode: int
+    temporal_ensemble: bool
+    max_reward: int
+    episode_return: float
+    task_accuracy: float | None
+    steps: int
+    digest: str
+    """sha1 of the episode's qpos trajectory: equal digests = identical rollouts (reproducibility checks)."""
+    frames: dict | None = field(default=None, repr=False)
+
+    @property
+    def success(self) -> bool:
+        return self.max_reward >= get_task(self.task).max_reward
+
+
+class RolloutWorker:
+    """What one process keeps between episodes: the latest checkpoint's policy and one env per setting."""
+
+    def __init__(self) -> None:
+        self._policy_key: str | None = None
+        self._policy: tuple | None = None
+        self._envs: dict[tuple, object] = {}
+
+    def policy(self, ckpt: str) -> tuple:
+        """``(policy, recipe, processor)`` of ``ckpt``, reloaded when the file changes (the trainer's periodic
+        selection rollouts write a new snapshot each time); only the latest is kept."""
+        key = f"{ckpt}:{Path(ckpt).stat().st_mtime_ns}"
+        if key != self._policy_key:
+            from maeact.checkpoint import load_policy
+
+            self._policy, self._policy_key = load_policy(ckpt, "cpu"), key
+        assert self._policy is not None
+        return self._policy
+
+    def env(self, task: str, cameras: tuple[str, ...], size, shadows: bool, max_steps):
+        key = (task, cameras, size, shadows, max_steps)
+        if key not in self._envs:
+            from maeact.envs.aloha import AlohaEnv
+
+            self._envs[key] = AlohaEnv(
+                task, cameras=cameras, image_size=size or (480, 640), shadows=shadows, max_steps=max_steps
+            )
+        return self._envs[key]
+
+    def run(self, job: EpisodeJob) -> EpisodeResult:
+        """One evaluation episode."""
+        from tensordict import TensorDict
+
+        from maeact.deploy import DeployedPolicy
+        from maeact.envs.aloha import INIT_ENV_STATE_KEY
+
+        policy, recipe, processor = self.policy(job.ckpt)
+        cameras = tuple(recipe.model.cameras) if recipe.model.observation == "images" else ()
+        if job.record and not cameras:
+            cameras = ("top",)
+        env = self.env(job.task, cameras, job.render_size, job.shadows, job.max_steps)
+        deployed = DeployedPolicy(policy, recipe, processor, job.task, temporal_ensemble=job.temporal_ensemble)
+        start = get_task(job.task).sample_objects(np.random.default_rng(job.seed + job.episode))
+        td = env.reset(TensorDict({INIT_ENV_STATE_KEY: torch.as_tensor(start)}, []))
+        tasks = list(recipe.data.tasks)
+        true_task = tasks.index(job.task) if job.task in tasks else -1
+        rewards, correct, queried = [], 0, 0
+        digest = hashlib.sha1()
+        frames: dict | None = None
+        if job.record:
+            frames = {k: [] for k in ("qpos", "action", "reward", "success", "images", "chunk", "probs")}
+        for t in range(env.max_steps):
+            action = deployed.act(td, first=t == 0)
+            probs = deployed.task_probs()
+            if probs is not None:
+                queried += 1
+                correct += int(int(probs.argmax()) == true_task)
+            td["action"] = action
+            td = env.step(td)
+            reward = float(td["next", "reward"].item())
+            digest.update(td["next", "observation", "qpos"].numpy().tobytes())
+            rewards.append(reward)
+            if frames is not None:
+                obs = td["observation"]  # the observation the action was chosen from
+                frames["qpos"].append(obs["qpos"].numpy())
+                frames["action"].append(action.numpy())
+                frames["reward"].append(reward)
+                frames["success"].append(bool(td["next", "success"].item()))
+                frames["images"].append({c: obs["images", c].permute(1, 2, 0).numpy() for c in cameras})
+                chunk = deployed.action_chunk()
+                frames["chunk"].append(None if chunk is None else chunk.numpy())
+                frames["probs"].append(None if probs is None else probs.numpy())
+            td = td["next"]
+        return EpisodeResult(
+            job.task,
+            job.seed,
+            job.episode,
+            job.temporal_ensemble,
+            int(max(rewards)),
+            float(sum(rewards)),
+            correct / queried if queried else None,
+            len(rewards),
+            digest.hexdigest(),
+            frames,
+        )
+
+
+_WORKER: RolloutWorker | None = None
+"""This process's worker (a pool process runs many episodes; the inline path shares it too)."""
+
+
+def worker_init() -> None:
+    """Pool initializer: one torch thread (a batch-1 policy gains nothing from more, and spin-waits)."""
+    torch.set_num_threads(1)
+
+
+def run_episode(job: EpisodeJob) -> EpisodeResult:
+    """One evaluation episode in this process's worker (picklable entry point for a process pool)."""
+    global _WORKER
+    if _WORKER is None:
+        _WORKER = RolloutWorker()
+    return _WORKER.run(job)

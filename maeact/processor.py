@@ -1,0 +1,175 @@
+"""The policy processor: every raw <-> policy conversion, in one object saved in the checkpoint.
+
+LeRobot's pre/post-processor idea, done the TensorDict way. Built from the training statistics and the recipe
+when training starts, restored from the checkpoint at deployment, it owns
+
+* qpos normalisation (pooled statistics, or the task's own: ``data.qpos_normalization``),
+* the object-state slot layout of state-only policies (each task's objects in their own slots, normalised per
+  slot, zero where a task has no such object, optional presence flags: ``data.presence_flags``),
+* action normalisation and un-normalisation (pooled or per task: ``data.normalization``),
+* image resize to the training size, and the render settings of the training data (cameras, size, shadows), so
+  a checkpoint alone says how to render the scene its policy was trained on.
+
+Training (:meth:`PolicyProcessor.training_batch`) picks per-task statistics by the sample's label; deployment
+(:meth:`PolicyProcessor.observation`, :meth:`PolicyProcessor.action`) by the task the policy believes it runs
+(its prototype's argmax), never by a label. Nothing else in the package normalises.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import torch
+import torch.nn.functional as F
+from tensordict import TensorDict, TensorDictBase
+from torch import Tensor
+
+from maeact.data.normalize import NormStats
+from maeact.envs.tasks import get_task
+
+DEFAULT_RENDER = {"image_size": [480, 640], "shadows": True}
+"""How a task the training data did not describe is rendered: the reference's size, shadows on."""
+
+
+def object_slots(tasks: list[str]) -> tuple[list[slice], Tensor]:
+    """Each task's slice of the concatenated object state, and the [N, S] ownership mask."""
+    slices, start = [], 0
+    for task in tasks:
+        dim = get_task(task).env_state_dim
+        slices.append(slice(start, start + dim))
+        start += dim
+    owned = torch.zeros(len(tasks), start, dtype=torch.bool)
+    for i, s in enumerate(slices):
+        owned[i, s] = True
+    return slices, owned
+
+
+def resize_images(x: Tensor, size: tuple[int, int]) -> Tensor:
+    """(N, 3, H, W) uint8 -> (N, 3, h, w) uint8, area-averaged: the one resize of the cache and of deployment."""
+    return F.interpolate(x.float(), size=tuple(size), mode="area").round().clamp(0, 255).to(torch.uint8)
+
+
+@dataclass
+class PolicyProcessor:
+    """Raw <-> policy conversions of one trained policy (see the module docstring)."""
+
+    stats: NormStats
+    tasks: list[str]
+    observation: str = "state"
+    """``state`` (qpos + object state tokens) or ``images``."""
+    cameras: list[str] = field(default_factory=list)
+    image_size: list[int] | None = None
+    """[H, W] the policy sees (null: the rendered size)."""
+    presence_flags: bool = False
+    render: dict[str, dict] = field(default_factory=dict)
+    """task -> ``{"image_size": [H, W], "shadows": bool}`` of the training data's rendering."""
+
+    @property
+    def needs_belief(self) -> bool:
+        """True when the policy's input depends on the task it believes it runs (per-task qpos statistics)."""
+        return not self.stats.pooled_qpos and len(self.tasks) > 1
+
+    # -- arithmetic --------------------------------------------------------------------------------------------
+    def normalize_qpos(self, qpos: Tensor, task: Tensor) -> Tensor:
+        mean, std = self._rows(self.stats.qpos_mean, self.stats.qpos_std, qpos, task)
+        return (qpos - mean) / std
+
+    def normalize_action(self, action: Tensor, task: Tensor) -> Tensor:
+        """action [B, ..., 14] with the statistics of each sample's task."""
+        mean, std = self._rows(self.stats.action_mean, self.stats.action_std, action, task)
+        return (action - mean) / std
+
+    def unnormalize_action(self, action: Tensor, task: Tensor) -> Tensor:
+        mean, std = self._rows(self.stats.action_mean, self.stats.action_std, action, task)
+        return action * std + mean
+
+    def normalize_env_state(self, env_state: Tensor, task: Tensor) -> Tensor:
+        """[..., S] in the slot layout -> normalised owned slots, zero elsewhere (+ one flag per slot group)."""
+        owned = self.stats.env_state_owned.to(env_state.device)
+        mask = owned[task].to(env_state.dtype)
+        out = (env_state - self.stats.env_state_mean.to(env_state)) / self.stats.env_state_std.to(env_state) * mask
+        if not self.presence_flags:
+            return out
+        # one flag per slot group; every task owns its own objects, so the groups are the tasks that have any
+        flags = F.one_hot(task.long(), owned.shape[0])[..., owned.any(-1)]
+        return torch.cat([out, flags.to(out.dtype)], dim=-1)
+
+    @staticmethod
+    def _rows(mean: Tensor, std: Tensor, x: Tensor, task: Tensor) -> tuple[Tensor, Tensor]:
+        task = torch.as_tensor(task, device=x.device)
+        shape = (*task.shape, *(1,) * (x.dim() - task.dim() - 1), x.shape[-1])
+        return mean.to(x)[task].reshape(shape), std.to(x)[task].reshape(shape)
+
+    # -- training ----------------------------------------------------------------------------------------------
+    def training_batch(self, raw: TensorDictBase) -> TensorDict:
+        """Dataset cache rows -> policy inputs and targets (statistics chosen by each sample's label)."""
+        task_id = raw["task_id"]
+        obs: dict = {"qpos": self.normalize_qpos(raw["qpos"], task_id)}
+        if self.observation == "images":
+            obs["images"] = raw["images"]
+        else:
+            obs["env_state"] = self.normalize_env_state(raw["env_state"], task_id)
+        return TensorDict(
+            {
+                "observation": obs,
+                "action": self.normalize_action(raw["action"], task_id),
+                "action_is_pad": raw["action_is_pad"],
+                "task_id": task_id,
+            },
+            batch_size=raw.batch_size,
+        )
+
+    # -- deployment --------------------------------------------------------------------------------------------
+    def observation_for(self, env_obs: TensorDictBase, env_task: str, belief: int = 0) -> TensorDict:
+        """[1]-batched policy observation from an (unbatched) env observation of task ``env_task``.
+
+        ``belief`` is the task whose statistics normalise qpos when they are per task (the policy's own
+        belief; see :attr:`needs_belief`). ``env_task`` only says where the env's objects go in the slot layout
+        (the simulator's object state has no slots): the policy never sees it as a label.
+        """
+        task = torch.tensor(belief)
+        out: dict = {"qpos": self.normalize_qpos(env_obs["qpos"].float(), task)}
+        if self.observation == "images":
+            out["images"] = {c: self._image(env_obs["images", c]) for c in self.cameras}
+        else:
+            if env_task not in self.tasks:
+                raise ValueError(
+                    f"a state-only policy trained on {self.tasks} cannot run {env_task!r}: its object slots "
+                    "exist only for the training tasks"
+                )
+            slots, owned = object_slots(self.tasks)
+            index = self.tasks.index(env_task)
+            state = torch.zeros(owned.shape[1])
+            state[slots[index]] = env_obs["env_state"].float()
+            out["env_state"] = self.normalize_env_state(state, torch.tensor(index))
+        return TensorDict({"observation": out}, batch_size=[]).unsqueeze(0)
+
+    def action(self, action: Tensor, belief: int) -> Tensor:
+        """Policy actions [B, ..., 14] -> raw joint targets, with the believed task's statistics."""
+        return self.unnormalize_action(action, torch.full((action.shape[0],), belief, device=action.device))
+
+    def render_settings(self, task: str) -> tuple[tuple[int, int], bool]:
+        """(image size, shadows) of the training data of ``task`` (the reference's for an unseen task)."""
+        settings = self.render.get(task, DEFAULT_RENDER)
+        return tuple(settings["image_size"]), bool(settings["shadows"])
+
+    def _image(self, frame: Tensor) -> Tensor:
+        if self.image_size is None or tuple(frame.shape[-2:]) == tuple(self.image_size):
+            return frame
+        return resize_images(frame[None], tuple(self.image_size))[0]
+
+    # -- persistence -------------------------------------------------------------------------------------------
+    def state_dict(self) -> dict:
+        return {
+            "stats": self.stats.state_dict(),
+            "tasks": list(self.tasks),
+            "observation": self.observation,
+            "cameras": list(self.cameras),
+            "image_size": None if self.image_size is None else list(self.image_size),
+            "presence_flags": self.presence_flags,
+            "render": {t: dict(r) for t, r in self.render.items()},
+        }
+
+    @classmethod
+    def from_state_dict(cls, state: dict) -> PolicyProcessor:
+        return cls(**{**state, "stats": NormStats.from_state_dict(state["stats"])})

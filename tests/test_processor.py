@@ -1,0 +1,65 @@
+"""The policy processor: the one raw <-> policy conversion, checked against hand-computed normalisation."""
+
+from __future__ import annotations
+
+import torch
+
+from maeact.config import load_recipe
+from maeact.data.dataset import TaskDatasets
+from maeact.envs.aloha import AlohaEnv
+from maeact.processor import PolicyProcessor
+
+
+def _data(root, tmp_path, *overrides):
+    recipe = load_recipe(None, [f"data.root={root}", f"data.cache_dir={tmp_path / 'cache'}", "model.observation=state",
+                                "data.tasks=[transfer_cube,insertion]", "model.chunk_size=10",
+                                "model.queries=mixture", *overrides])  # fmt: skip
+    return TaskDatasets.build(recipe.data, chunk_size=10, observation="state", progress=False)
+
+
+def test_training_batch_equals_hand_computed_normalisation(tiny_dataset_root, tmp_path):
+    ds = _data(tiny_dataset_root, tmp_path)
+    raw = torch.cat([ds.rows["train"][0][:3], ds.rows["train"][1][:3]])
+    batch = ds.processor.training_batch(raw)
+    qpos = torch.cat([td["qpos"] for td in ds.rows["train"]]).double()
+    q_mean, q_std = qpos.mean(0), qpos.std(0, unbiased=False).clamp_min(1e-2)
+    torch.testing.assert_close(batch["observation", "qpos"], ((raw["qpos"] - q_mean) / q_std).float())
+    actions = torch.cat([td["step_action"] for td in ds.rows["train"]]).double()
+    a_mean, a_std = actions.mean(0), actions.std(0, unbiased=False).clamp_min(1e-2)
+    torch.testing.assert_close(batch["action"], ((raw["action"] - a_mean) / a_std).float())
+    cube_rows = ds.rows["train"][0]["env_state"][:, :7].double()
+    c_mean, c_std = cube_rows.mean(0), cube_rows.std(0, unbiased=False).clamp_min(1e-2)
+    state = batch["observation", "env_state"]
+    torch.testing.assert_close(state[:3, :7], ((raw["env_state"][:3, :7] - c_mean) / c_std).float())
+    assert torch.all(state[:3, 7:] == 0) and torch.all(state[3:, :7] == 0)  # slots a task does not own
+
+
+def test_per_task_qpos_statistics_follow_the_label_in_training(tiny_dataset_root, tmp_path):
+    ds = _data(tiny_dataset_root, tmp_path, "data.qpos_normalization=per_task")
+    raw = torch.cat([ds.rows["train"][0][:2], ds.rows["train"][1][:2]])
+    batch = ds.processor.training_batch(raw)
+    for task in range(2):
+        rows = ds.rows["train"][task]["qpos"].double()
+        mean, std = rows.mean(0), rows.std(0, unbiased=False).clamp_min(1e-2)
+        got = batch["observation", "qpos"][2 * task : 2 * task + 2]
+        torch.testing.assert_close(got, ((raw["qpos"][2 * task : 2 * task + 2] - mean) / std).float())
+    assert ds.processor.needs_belief
+
+
+def test_deployment_matches_training_and_round_trips(tiny_dataset_root, tmp_path):
+    ds = _data(tiny_dataset_root, tmp_path)
+    processor = PolicyProcessor.from_state_dict(ds.processor.state_dict())
+    env = AlohaEnv("insertion", cameras=(), max_steps=2)
+    obs = env.reset()["observation"]
+    deployed = processor.observation_for(obs, "insertion")
+    raw = torch.zeros(1, 21)
+    raw[0, 7:] = obs["env_state"]
+    row = torch.tensor([1])
+    expected = ds.processor.training_batch(
+        ds.rows["train"][1][:1].update({"qpos": obs["qpos"][None].float(), "env_state": raw})
+    )
+    torch.testing.assert_close(deployed["observation", "qpos"], expected["observation", "qpos"])
+    torch.testing.assert_close(deployed["observation", "env_state"], expected["observation", "env_state"])
+    action = torch.randn(1, 10, 14)
+    torch.testing.assert_close(processor.normalize_action(processor.action(action, 1), row), action)
+    assert processor.render_settings("insertion") == ((24, 32), False)  # what the tiny dataset was rendered at
