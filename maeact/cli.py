@@ -76,6 +76,13 @@ def _add_collect(sub) -> None:
         help="write uncompressed images (the reference layout; ~370 MB an episode at 480x640)",
     )
     p.add_argument("--max-attempts", type=_at_least(1), default=None, help="cap on screened episodes (default 2N+10)")
+    p.add_argument(
+        "--shard",
+        type=_shard,
+        default=None,
+        help="i/n: screen every attempt but record only episodes i, i+n, ... (0-based); the n shards' files "
+        "together are the unsharded dataset",
+    )
     p.set_defaults(func=_run_collect)
 
 
@@ -95,6 +102,7 @@ def _run_collect(args: argparse.Namespace) -> None:
         shadows=args.shadows,
         compression=args.compression,
         max_attempts=args.max_attempts,
+        shard=args.shard,
     )
     print(f"{args.task}: {report.summary()}")
 

@@ -106,3 +106,17 @@ def test_cli_collect(capsys, tmp_path):
     assert code == 0
     assert "scripted success 1/1" in capsys.readouterr().out
     assert len(list_episodes(out)) == 1
+
+
+def test_shards_together_are_the_unsharded_dataset(tiny_cube, tmp_path):
+    shared = tmp_path / "shared"
+    first = collect("transfer_cube", 2, shared, seed=0, shard=(0, 2), **TINY)
+    assert [p.name for p in list_episodes(shared)] == ["episode_0.hdf5"] and first.written == 1
+    assert main(["collect", "--task", "transfer_cube", "--episodes", "2", "--out", str(shared), "--image-size",
+                 "24x32", "--no-shadows", "--shard", "1/2"]) == 0  # fmt: skip
+    names = [p.name for p in list_episodes(tiny_cube)]
+    assert [p.name for p in list_episodes(shared)] == names
+    for name in names:
+        assert (shared / name).read_bytes() == (tiny_cube / name).read_bytes()
+    with pytest.raises(CollectError, match="--shard must be i/n"):
+        collect("transfer_cube", 2, tmp_path / "bad", shard=(2, 2), **TINY)

@@ -195,12 +195,18 @@ def collect(
     compression: str | None = "gzip",
     max_attempts: int | None = None,
     progress: bool = True,
+    shard: tuple[int, int] | None = None,
 ) -> CollectReport:
     """Collect `episodes` scripted demonstrations of `task` into `out` (see the module docstring).
 
     Args:
         max_attempts: cap on screened episodes (default ``2 * episodes + 10``); fewer good ones is an error.
+        shard: ``(i, n)``: screen every attempt (cheap, no rendering, so every shard agrees on which attempts
+            become episode 0, 1, ...) but record only the episodes whose index is ``i`` modulo ``n``. The shards'
+            files together (one shared folder, or copied into one) are the unsharded run's, byte for byte.
     """
+    if shard is not None and not 0 <= shard[0] < shard[1]:
+        raise CollectError(f"--shard must be i/n with 0 <= i < n, got {shard[0]}/{shard[1]}")
     spec = get_task(task)
     unknown = [c for c in cameras if c not in spec.cameras]
     if unknown:
@@ -237,11 +243,10 @@ def collect(
                 f"only {len(kept)}/{len(attempts)} scripted {task} episodes succeeded (need {episodes}); "
                 "raise --max-attempts, pass --keep-failed, or check the MuJoCo version (see README)"
             )
-        todo = [
-            (settings, i, a.seed, out) for i, a in enumerate(kept) if _existing_seed(episode_path(out, i)) != a.seed
-        ]
-        skipped = len(kept) - len(todo)
-        bar = tqdm(total=len(kept), initial=skipped, desc=f"record {task}", unit="ep", disable=not progress)
+        mine = [(i, a) for i, a in enumerate(kept) if shard is None or i % shard[1] == shard[0]]
+        todo = [(settings, i, a.seed, out) for i, a in mine if _existing_seed(episode_path(out, i)) != a.seed]
+        skipped = len(mine) - len(todo)
+        bar = tqdm(total=len(mine), initial=skipped, desc=f"record {task}", unit="ep", disable=not progress)
         for _ in _map(_record, todo, pool):
             bar.update(1)
         bar.close()
