@@ -335,19 +335,19 @@ def _add_quickstart(sub) -> None:
         "quickstart", help="the main job on a small default: collect, train a mini MAE-ACT, evaluate, record"
     )
     p.add_argument("--out", type=Path, default=Path("runs/quickstart"), help="output folder")
-    p.add_argument("--episodes", type=_at_least(2), default=4, help="demonstrations per task (default 4)")
-    p.add_argument("--steps", type=_at_least(1), default=300, help="training steps (default 300)")
-    p.add_argument("--eval-episodes", type=_at_least(1), default=2, help="evaluation episodes per task and mode")
+    p.add_argument("--episodes", type=_at_least(2), default=20, help="demonstrations per task (default 20)")
+    p.add_argument("--eval-episodes", type=_at_least(1), default=10, help="evaluation episodes per task (default 10)")
     p.add_argument("--workers", type=_at_least(1), default=2)
+    p.add_argument("--smoke", action="store_true", help="test size: a toy model, a few steps, short episodes")
+    p.add_argument("overrides", nargs="*", help="recipe overrides, e.g. train.steps=3000")
     p.set_defaults(func=_run_quickstart)
 
 
 def _run_quickstart(args: argparse.Namespace) -> None:
     from maeact.quickstart import quickstart
 
-    quickstart(
-        args.out, episodes=args.episodes, steps=args.steps, eval_episodes=args.eval_episodes, workers=args.workers
-    )
+    quickstart(args.out, episodes=args.episodes, eval_episodes=args.eval_episodes, workers=args.workers,
+               smoke=args.smoke, overrides=args.overrides)  # fmt: skip
 
 
 # -- entry point -----------------------------------------------------------------------------------------------

@@ -112,3 +112,16 @@ def test_shards_merged_equal_one_run(untrained_ckpt, tmp_path, capsys):
     assert (tmp_path / "m" / "table.md").read_text() == (tmp_path / "whole" / "table.md").read_text()
     assert main(["eval-merge", str(tmp_path / "shard0"), "--out", str(tmp_path / "bad")]) == 2
     assert "need every shard of 3 exactly once" in capsys.readouterr().err
+
+
+def test_quickstart_smoke_runs_the_whole_job(tmp_path, capsys):
+    from maeact.cli import main
+
+    out = tmp_path / "qs"
+    assert main(["quickstart", "--smoke", "--out", str(out), "--episodes", "2", "--eval-episodes", "1",
+                 "--workers", "1"]) == 0  # fmt: skip
+    printed = capsys.readouterr().out
+    assert "[4/4] recorded" in printed and f"rerun {out / 'eval' / 'rollouts.rrd'}" in printed
+    report = json.loads((out / "eval" / "eval.json").read_text())
+    assert set(report["summary"]) == {"transfer_cube", "insertion"} and report["weights"] == "ema"
+    assert Recording(out / "eval" / "rollouts.rrd").metadata(0)["task"] == "transfer_cube"

@@ -1,7 +1,7 @@
 """Evaluation: rollouts (jobs, the worker, results), reports (summaries, eval.json, shards, the paper's table)
 and the protocol driver (`maeact eval`)."""
 
-from maeact.evaluation.driver import evaluate
+from maeact.evaluation.driver import evaluate, record_episode
 from maeact.evaluation.report import checkpoint_hash, merge_reports, results_table, summarize
 from maeact.evaluation.rollout import (
     EVAL_SEED_BASE,
@@ -25,6 +25,7 @@ __all__ = [
     "eval_seeds",
     "evaluate",
     "merge_reports",
+    "record_episode",
     "results_table",
     "run_episode",
     "summarize",

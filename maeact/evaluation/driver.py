@@ -123,6 +123,24 @@ def _run(jobs: list[EpisodeJob], workers: int, progress: bool) -> list[EpisodeRe
     return results
 
 
+def record_episode(ckpt: str | Path, episode: dict, path: str | Path, *, max_steps: int | None = None) -> Path:
+    """Re-run one episode of an eval.json (``episodes[k]``) with recording on: rollouts are deterministic, so it
+    is the same episode, now in a Rerun recording at ``path``."""
+    from maeact.checkpoint import read_checkpoint, recipe_from_dict
+    from maeact.processor import PolicyProcessor
+
+    payload = read_checkpoint(ckpt)
+    recipe = recipe_from_dict(payload["recipe"])
+    size, shadows = PolicyProcessor.from_state_dict(payload["processor"]).render_settings(episode["task"])
+    job = EpisodeJob(str(ckpt), episode["task"], episode["seed"], episode["episode"], episode["temporal_ensemble"],
+                     tuple(size), shadows, max_steps, record=True)  # fmt: skip
+    result = _run([job], workers=1, progress=False)[0]
+    if result.digest != episode["digest"]:
+        raise RuntimeError(f"re-running episode {episode['episode']} of seed {episode['seed']} gave another "
+                           "trajectory: the evaluation is not deterministic on this machine")  # fmt: skip
+    return _record([result], Path(path), list(recipe.data.tasks))
+
+
 def _record(results: list[EpisodeResult], path: Path, task_names: list[str]) -> Path:
     """One recording, one entity prefix per recorded episode, each logged by columns (`maeact.recording`)."""
     from maeact.data.hdf5 import Episode

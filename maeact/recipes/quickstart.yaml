@@ -1,0 +1,15 @@
+# The quickstart's default (`maeact quickstart`): a working MAE-ACT U+K+H policy in minutes on a 2-core CPU.
+# State-only (no rendering in training), D 128 like the mini rows, a shorter chunk (C 50: a smaller decoder,
+# ~1 s of motion), warm-up + cosine decay and a weight EMA for a stable last checkpoint, 1500 steps.
+base: [mae_act_ukh.yaml, _base/mini.yaml]
+name: quickstart
+description: "MAE-ACT U+K+H, state-only, D 128, C 50, cosine + EMA, 1500 steps - the quickstart's policy (minutes on a CPU)"
+model:
+  chunk_size: 50
+train:
+  steps: 1500
+  lr_schedule: cosine
+  warmup_steps: 100
+  ema: 0.995
+  val_every: 500
+  ckpt_every: 500
