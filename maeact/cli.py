@@ -58,7 +58,9 @@ def _cameras(text: str) -> list[str]:
 # -- collect ---------------------------------------------------------------------------------------------------
 def _add_collect(sub) -> None:
     p = sub.add_parser("collect", help="scripted demonstrations -> ACT episode files")
-    p.add_argument("--task", required=True, help="transfer_cube | insertion")
+    from maeact.envs.tasks import TASKS
+
+    p.add_argument("--task", required=True, help=" | ".join(TASKS))
     p.add_argument("--episodes", type=_at_least(1), default=50, help="good episodes to keep (default 50)")
     p.add_argument("--out", type=Path, help="output folder (default data/sim_<task>_scripted)")
     p.add_argument("--image-size", type=_image_size, default=(480, 640), help="HxW (default 480x640)")

@@ -54,9 +54,9 @@ class DataConfig:
     """qpos statistics: ``pooled`` (the reference) or ``per_task`` (label in training; at inference the task the
     prototype believes, so it needs a policy with a prototype)."""
     presence_flags: bool = False
-    """State-only policies: append one presence flag per object-slot group to the object state (DESIGN
-    decision 9). With the two paper tasks (disjoint objects) the flags are a one-hot of which objects exist,
-    which the zeroed slots already imply; the flags make it unambiguous (issue 9, hypothesis 4)."""
+    """State-only policies: append one presence flag per object kind to the object state (DESIGN decision 9):
+    a missing object is zero after normalisation, which alone also reads as "at its mean pose". With the two
+    paper tasks (disjoint objects) the flags say which objects exist, which the zeroed slots already imply."""
     cache_dir: str | None = None
     """Memmapped dataset cache; null = ``<root>/.cache``. Rebuilt when sources or chunk size change."""
 
@@ -240,14 +240,17 @@ def _derive(cfg: DictConfig) -> None:
 
     tasks = list(cfg.data.tasks)
     try:
-        specs = [get_task(t) for t in tasks]
+        for t in tasks:
+            get_task(t)
     except ValueError as e:
         raise RecipeError(f"data.tasks: {e}") from None
     cfg.model.num_tasks = len(tasks)
     cfg.model.cameras = list(cfg.data.cameras)
     if cfg.model.observation == "state":
-        flags = sum(s.env_state_dim > 0 for s in specs) if cfg.data.presence_flags else 0
-        cfg.model.env_state_dim = sum(s.env_state_dim for s in specs) + flags
+        from maeact.processor import POSE_DIM, object_kinds
+
+        kinds = len(object_kinds(tasks))  # one slot group per object kind (+ its presence flag)
+        cfg.model.env_state_dim = POSE_DIM * kinds + (kinds if cfg.data.presence_flags else 0)
 
 
 def validate(recipe: RecipeConfig) -> None:

@@ -4,8 +4,9 @@ LeRobot's pre/post-processor idea, done the TensorDict way. Built from the train
 when training starts, restored from the checkpoint at deployment, it owns
 
 * qpos normalisation (pooled statistics, or the task's own: ``data.qpos_normalization``),
-* the object-state slot layout of state-only policies (each task's objects in their own slots, normalised per
-  slot, zero where a task has no such object, optional presence flags: ``data.presence_flags``),
+* the object-state slot layout of state-only policies (one slot group per object kind, shared by the tasks
+  that have the object, normalised per slot over the episodes that own it, zero where a task has no such
+  object, optional presence flags, one per kind: ``data.presence_flags``),
 * action normalisation and un-normalisation (pooled or per task: ``data.normalization``),
 * image resize to the training size, and the render settings of the training data (cameras, size, shadows), so
   a checkpoint alone says how to render the scene its policy was trained on.
@@ -31,17 +32,32 @@ DEFAULT_RENDER = {"image_size": [480, 640], "shadows": True}
 """How a task the training data did not describe is rendered: the reference's size, shadows on."""
 
 
-def object_slots(tasks: list[str]) -> tuple[list[slice], Tensor]:
-    """Each task's slice of the concatenated object state, and the [N, S] ownership mask."""
-    slices, start = [], 0
+POSE_DIM = 7
+"""Numbers per object in an ``env_state``: xyz + wxyz."""
+
+
+def object_kinds(tasks: list[str]) -> list[str]:
+    """The distinct objects of ``tasks`` in first-seen order: one slot group each."""
+    return list(dict.fromkeys(obj for task in tasks for obj in get_task(task).objects))
+
+
+def object_slots(tasks: list[str]) -> tuple[list[Tensor], Tensor]:
+    """Where each task's ``env_state`` goes in the slot layout, and the [N, S] ownership mask.
+
+    One slot group of 7 per object KIND, shared by every task that has that object (DESIGN decision 9): the
+    cube of transfer_cube and of transfer_cube_mirror is one slot, so a policy must tell those tasks apart from
+    where the cube is, not from which slot is filled. Two different objects never share a slot.
+    """
+    kinds = object_kinds(tasks)
+    index = []
     for task in tasks:
-        dim = get_task(task).env_state_dim
-        slices.append(slice(start, start + dim))
-        start += dim
-    owned = torch.zeros(len(tasks), start, dtype=torch.bool)
-    for i, s in enumerate(slices):
-        owned[i, s] = True
-    return slices, owned
+        groups = [kinds.index(obj) for obj in get_task(task).objects]
+        index.append(torch.cat([torch.arange(g * POSE_DIM, (g + 1) * POSE_DIM) for g in groups]).long()
+                     if groups else torch.zeros(0, dtype=torch.long))  # fmt: skip
+    owned = torch.zeros(len(tasks), POSE_DIM * len(kinds), dtype=torch.bool)
+    for i, idx in enumerate(index):
+        owned[i, idx] = True
+    return index, owned
 
 
 def resize_images(x: Tensor, size: tuple[int, int]) -> Tensor:
@@ -90,8 +106,7 @@ class PolicyProcessor:
         out = (env_state - self.stats.env_state_mean.to(env_state)) / self.stats.env_state_std.to(env_state) * mask
         if not self.presence_flags:
             return out
-        # one flag per slot group; every task owns its own objects, so the groups are the tasks that have any
-        flags = F.one_hot(task.long(), owned.shape[0])[..., owned.any(-1)]
+        flags = owned[task][..., ::POSE_DIM]  # one per object kind: does the sample's task have this object?
         return torch.cat([out, flags.to(out.dtype)], dim=-1)
 
     @staticmethod

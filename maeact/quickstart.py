@@ -14,6 +14,8 @@ from __future__ import annotations
 from pathlib import Path
 
 QUICKSTART_RECIPE = "quickstart"
+SHOWCASE_TASK = "transfer_cube"
+"""The task whose successful episode is recorded (the quickstart's promise: a policy that works on it)."""
 SMOKE = [
     *("model.hidden_dim=32", "model.ff_dim=64", "model.enc_layers=1", "model.cvae_layers=1", "model.chunk_size=10"),
     *("train.steps=6", "train.val_every=3", "train.ckpt_every=3", "train.warmup_steps=2"),
@@ -33,25 +35,24 @@ def quickstart(
     """Collect -> train -> evaluate -> record; prints where everything is and returns the eval report."""
     from maeact.config import load_recipe
     from maeact.data.collect import collect
-    from maeact.envs import TASKS
     from maeact.evaluation import evaluate, record_episode, results_table
     from maeact.training import train
 
     out = Path(out)
     data_root = out / "data"
-    print(f"[1/4] collecting {episodes} scripted demonstrations per task into {data_root} (no rendering)")
-    for task in TASKS:
-        report = collect(
-            task, episodes, data_root / f"sim_{task}_scripted", image_size=(120, 160), cameras=(),
-            workers=workers, shadows=False,
-        )  # fmt: skip
-        print(f"  {task}: {report.summary()}")
     run_dir = out / "train"
     resume = (run_dir / "last.pt").is_file()  # a second quickstart continues (or finds finished) the first
     extra = [*(SMOKE if smoke else []), *(overrides or [])]
     recipe = load_recipe(
         QUICKSTART_RECIPE, [f"data.root={data_root}", f"out={run_dir}", f"resume={str(resume).lower()}", *extra]
     )
+    print(f"[1/4] collecting {episodes} scripted demonstrations per task into {data_root} (no rendering)")
+    for task in recipe.data.tasks:
+        report = collect(
+            task, episodes, data_root / f"sim_{task}_scripted", image_size=(120, 160), cameras=(),
+            workers=workers, shadows=False,
+        )  # fmt: skip
+        print(f"  {task}: {report.summary()}")
     print(f"[2/4] training {recipe.name} for {recipe.train.steps} steps: {recipe.description}")
     run = train(recipe)
     print(f"  run folder: {run} (config.yaml, metrics, best.pt, last.pt)")
@@ -61,7 +62,7 @@ def quickstart(
                       out=out / "eval", max_steps=max_steps)  # fmt: skip
     print(results_table([report]))
     print(f"results: {report['out']}/eval.json")
-    episodes_run = [e for e in report["episodes"] if e["task"] == "transfer_cube"]
+    episodes_run = [e for e in report["episodes"] if e["task"] == SHOWCASE_TASK]
     chosen = next((e for e in episodes_run if e["max_reward"] >= 4), episodes_run[0])
     what = "a successful" if chosen["max_reward"] >= 4 else "the first (none succeeded)"
     path = record_episode(run / "last.pt", chosen, out / "eval" / "rollouts.rrd", max_steps=max_steps)

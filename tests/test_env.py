@@ -22,12 +22,13 @@ def test_mujoco_gl_defaults_to_egl():
     assert os.environ.get("MUJOCO_GL")
 
 
-@pytest.mark.parametrize("task", ["transfer_cube", "insertion"])
+@pytest.mark.parametrize("task", ["transfer_cube", "insertion", "transfer_cube_mirror", "insertion_mirror"])
 @pytest.mark.parametrize("cameras", [["top"], []])
 def test_check_env_specs(task, cameras):
     env = AlohaEnv(task, cameras=cameras, image_size=(24, 32), shadows=False, max_steps=4, seed=0)
     check_env_specs(env)
-    td = env.rollout(4)
+    # hold the start pose (random actions can throw the arms into the table and diverge the physics)
+    td = env.rollout(4, policy=lambda td: td.set("action", td["observation", "qpos"].clone()))
     assert td["next", "reward"].shape == (4, 1)
     assert td["next", "truncated"][-1].item()
     if cameras:

@@ -63,3 +63,32 @@ def test_deployment_matches_training_and_round_trips(tiny_dataset_root, tmp_path
     action = torch.randn(1, 10, 14)
     torch.testing.assert_close(processor.normalize_action(processor.action(action, 1), row), action)
     assert processor.render_settings("insertion") == ((24, 32), False)  # what the tiny dataset was rendered at
+
+
+def test_a_shared_object_shares_its_slot(tiny_dataset_root, tmp_path):
+    from maeact.processor import object_slots
+
+    index, owned = object_slots(["transfer_cube", "insertion", "transfer_cube_mirror", "insertion_mirror"])
+    assert owned.shape == (4, 21)  # cube, peg, socket: one slot group per object kind
+    assert torch.equal(index[0], index[2]) and torch.equal(index[1], index[3])
+    assert index[0].tolist() == list(range(7)) and index[1].tolist() == list(range(7, 21))
+    recipe = load_recipe(None, ["data.tasks=[transfer_cube,transfer_cube_mirror]", "model.observation=state",
+                                "model.queries=mixture"])  # fmt: skip
+    assert recipe.model.env_state_dim == 7  # one cube slot: the task must be read from where the cube is
+
+
+def test_mirror_tasks_swap_the_arms(tiny_dataset_root):
+    import numpy as np
+
+    from maeact.envs.scripted import mirror_pose
+    from maeact.envs.tasks import get_task
+
+    rng = np.random.default_rng(0)
+    cube = get_task("transfer_cube_mirror").sample_objects(rng)
+    assert -0.2 <= cube[0] <= 0.0 and 0.4 <= cube[1] <= 0.6  # the cube starts on the left half
+    peg, socket = get_task("insertion_mirror").sample_objects(rng).reshape(2, 7)[:, 0]
+    assert peg < 0 < socket
+    groups = get_task("insertion_mirror").contact_groups()
+    assert groups["left"] == get_task("insertion").contact_groups()["right"]
+    pose = np.array([0.1, 0.45, 0.2, 0.9, 0.1, 0.3, 0.2, 1.0])
+    np.testing.assert_allclose(mirror_pose(mirror_pose(pose)), pose)  # an involution

@@ -47,3 +47,29 @@ def test_reward_is_zero_at_start():
         sim = Sim(task)
         sim.reset(task.sample_objects(np.random.default_rng(0)))
         assert sim.reward() == 0
+
+
+@pytest.mark.parametrize(("task_name", "stages"), [("transfer_cube_mirror", {0, 1, 2, 4}),
+                                                   ("insertion_mirror", {0, 1, 2, 3, 4})])  # fmt: skip
+def test_mirror_tasks_climb_every_stage_with_the_other_arm(task_name, stages):
+    """gym-aloha has no mirror tasks to compare with: the scripted rollouts must climb the stages and succeed,
+    and the first contact stage must be made by the arm the mirror gives that job (the left one for the cube)."""
+    task = get_task(task_name)
+    ee, sim = Sim(task, end_effector=True), Sim(task)
+    visited: set[int] = set()
+    for seed in (0, 1, 2):
+        obs = ee.reset(object_poses(task, seed))  # the end-effector rollout (it often stalls at stage 3) ...
+        script = task.script(*ee.mocap_poses(), obs["env_state"])
+        visited |= {ee.step(script(t))[1] for t in range(task.episode_len)}
+        traj, _ = joint_trajectory(ee, seed)  # ... and its joint replay
+        sim.reset(object_poses(task, seed))
+        seen = []
+        for action in traj:
+            _, reward = sim.step(action)
+            seen.append(reward)
+            if reward == 1 and seen.count(1) == 1 and task_name == "transfer_cube_mirror":
+                qpos = sim.physics.data.qpos
+                assert qpos[16] < 0  # the cube is still on the left half: the left arm has it
+        assert max(seen) == 4, f"seed {seed}: the replay did not succeed"
+        visited |= set(seen)
+    assert visited >= stages  # (a stage can pass within one control step in a single rollout)

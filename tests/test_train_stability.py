@@ -222,12 +222,13 @@ def test_presence_flags_mark_which_objects_exist_in_training_and_deployment(tiny
 
     recipe = tiny(tiny_dataset_root, cache_dir, tmp_path / "run", "data.presence_flags=true", "train.steps=2",
                   "train.val_every=2")  # fmt: skip
-    assert recipe.model.env_state_dim == 7 + 14 + 2
+    assert recipe.model.env_state_dim == 3 * 7 + 3  # cube, peg, socket slots + one flag per object kind
     data = TaskDatasets.build(recipe.data, chunk_size=recipe.model.chunk_size, observation="state", progress=False)
     batch = next(data.batches("train", 3, generator=torch.Generator().manual_seed(0)))
     state, task = batch["observation", "env_state"], batch["task_id"]
-    assert state.shape[-1] == 23
-    assert torch.equal(state[:, -2:], torch.nn.functional.one_hot(task, 2).float())
+    assert state.shape[-1] == 24
+    expected = torch.tensor([[1.0, 0.0, 0.0], [0.0, 1.0, 1.0]])[task]  # cube | peg, socket
+    assert torch.equal(state[:, -3:], expected)
     assert torch.all(state[task == 0, 7:21] == 0) and torch.all(state[task == 1, :7] == 0)
 
     out = train(recipe, progress=False)
@@ -236,4 +237,4 @@ def test_presence_flags_mark_which_objects_exist_in_training_and_deployment(tiny
     env = AlohaEnv("insertion", cameras=(), max_steps=3)
     deployed = DeployedPolicy(policy, saved, processor, "insertion", temporal_ensemble=True)
     obs = deployed.policy_input(env.reset())["observation", "env_state"][0]
-    assert obs[-2:].tolist() == [0.0, 1.0] and torch.all(obs[:7] == 0)
+    assert obs[-3:].tolist() == [0.0, 1.0, 1.0] and torch.all(obs[:7] == 0)

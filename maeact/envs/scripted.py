@@ -148,3 +148,52 @@ def insertion_script(init_left: np.ndarray, init_right: np.ndarray, env_state: n
         ]
     )
     return BimanualScript(left, right)
+
+
+# -- mirror images: the same task with the arms' roles swapped ---------------------------------------------------
+TABLE_CENTRE_Y = 0.5
+"""The scene is symmetric under a half turn about the vertical through (0, 0.5), which swaps the two arms."""
+
+
+def mirror_pose(pose: np.ndarray) -> np.ndarray:
+    """A mocap pose ``[xyz, quat wxyz, (gripper)]`` under the half turn about the table centre, so one arm's
+    pose becomes the other arm's: ``(x, y, z) -> (-x, 1 - y, z)`` and ``(w, qx, qy, qz) -> (w, qx, -qy, qz)``.
+
+    The scripts turn each gripper only about world y (pitch) and x (roll) from its neutral pose. Across the
+    table the pitch changes sign and the roll keeps it (each wrist rolls the same way in its own frame).
+    Measured here: this map gives transfer_cube_mirror 10/10 successful replays, while conjugating the
+    quaternion by the half turn (which also flips the roll) gives 0/10 (the receiving gripper meets the cube
+    rotated the wrong way). An involution.
+    """
+    out = np.array(pose, dtype=float)
+    out[0], out[1] = -out[0], 2 * TABLE_CENTRE_Y - out[1]
+    out[5] = -out[5]
+    return out
+
+
+def mirror_objects(env_state: np.ndarray) -> np.ndarray:
+    """Every object pose of an ``env_state`` (7 numbers each) under the half turn (positions; the objects are
+    symmetric, so their orientation is left as is)."""
+    out = np.array(env_state, dtype=float).reshape(-1, 7)
+    out[:, 0], out[:, 1] = -out[:, 0], 2 * TABLE_CENTRE_Y - out[:, 1]
+    return out.reshape(-1)
+
+
+class MirroredScript:
+    """A bimanual script with the arms swapped through the scene's half-turn symmetry."""
+
+    def __init__(self, original: BimanualScript):
+        self.original = original
+
+    def __call__(self, t: int) -> np.ndarray:
+        left, right = self.original.left(t), self.original.right(t)
+        return np.concatenate([mirror_pose(right), mirror_pose(left)])
+
+
+def mirrored(factory):
+    """The script factory of the mirror task of ``factory``'s task (the other arm does each job)."""
+
+    def build(init_left: np.ndarray, init_right: np.ndarray, env_state: np.ndarray) -> MirroredScript:
+        return MirroredScript(factory(mirror_pose(init_right), mirror_pose(init_left), mirror_objects(env_state)))
+
+    return build

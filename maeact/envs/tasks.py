@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -65,6 +65,36 @@ def sample_peg_and_socket(rng: np.random.Generator) -> np.ndarray:
     return np.concatenate([peg, socket])
 
 
+def _mirrored_sampler(sampler: ObjectSampler) -> ObjectSampler:
+    def sample(rng: np.random.Generator) -> np.ndarray:
+        return scripted.mirror_objects(sampler(rng))
+
+    return sample
+
+
+def _swapped_arms(groups: Callable[[], dict[str, tuple[str, ...]]]) -> Callable[[], dict[str, tuple[str, ...]]]:
+    def swapped() -> dict[str, tuple[str, ...]]:
+        g = dict(groups())
+        g["left"], g["right"] = g["right"], g["left"]
+        return g
+
+    return swapped
+
+
+def mirror_task(spec: TaskSpec, name: str, label: str) -> TaskSpec:
+    """The same task with the arms' roles swapped (objects placed through the scene's half-turn symmetry, the
+    reward's finger groups swapped, the script mirrored): the same objects and skills, so a multi-task policy
+    must tell the two apart from where things are, not from which objects exist."""
+    return replace(
+        spec,
+        name=name,
+        label=label,
+        sample_objects=_mirrored_sampler(spec.sample_objects),
+        contact_groups=_swapped_arms(spec.contact_groups),
+        script=scripted.mirrored(spec.script),
+    )
+
+
 TASKS: dict[str, TaskSpec] = {}
 """The registry, in the paper's table order (insertion first)."""
 
@@ -109,4 +139,16 @@ register(
         script=scripted.transfer_cube_script,
         label="Transfer Cube",
     )
+)
+register(
+    mirror_task(
+        TASKS["transfer_cube"], "transfer_cube_mirror", "Transfer Cube (mirror)"
+    )  # cube on the LEFT half: the left arm picks it and hands it to the right (stages: 1 left finger on the cube; 2
+    # and the cube off the table; 3 right finger on the cube; 4 and the cube off the table)
+)
+register(
+    mirror_task(
+        TASKS["insertion"], "insertion_mirror", "Peg Insertion (mirror)"
+    )  # peg on the LEFT, socket on the RIGHT: the arms swap roles (stages: 1 right finger on the socket and left
+    # finger on the peg; 2 and neither touches the table; 3 peg touches socket, both lifted; 4 peg touches the pin)
 )
