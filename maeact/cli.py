@@ -337,7 +337,7 @@ def _add_quickstart(sub) -> None:
         "quickstart", help="the main job on a small default: collect, train a mini MAE-ACT, evaluate, record"
     )
     p.add_argument("--out", type=Path, default=Path("runs/quickstart"), help="output folder")
-    p.add_argument("--episodes", type=_at_least(2), default=20, help="demonstrations per task (default 20)")
+    p.add_argument("--episodes", type=_at_least(2), default=30, help="demonstrations per task (default 30)")
     p.add_argument("--eval-episodes", type=_at_least(1), default=10, help="evaluation episodes per task (default 10)")
     p.add_argument("--workers", type=_at_least(1), default=2)
     p.add_argument("--smoke", action="store_true", help="test size: a toy model, a few steps, short episodes")

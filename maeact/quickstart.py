@@ -26,7 +26,7 @@ SMOKE = [
 def quickstart(
     out: Path,
     *,
-    episodes: int = 20,
+    episodes: int = 30,
     eval_episodes: int = 10,
     workers: int = 2,
     smoke: bool = False,
