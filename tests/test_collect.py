@@ -11,6 +11,7 @@ import pytest
 from maeact.cli import main
 from maeact.data.collect import CollectError, collect
 from maeact.data.hdf5 import list_episodes, read_episode
+from maeact.envs.tasks import TASKS
 
 from .conftest import TINY
 
@@ -91,7 +92,7 @@ def test_keep_failed_records_attempts_in_order(tmp_path):
 def test_cli_errors_are_one_line(capsys, tmp_path):
     assert main(["collect", "--task", "stack_blocks", "--out", str(tmp_path / "x")]) == 2
     err = capsys.readouterr().err.strip()
-    assert err == "error: unknown task 'stack_blocks'; known tasks: insertion, transfer_cube"
+    assert err == "error: unknown task 'stack_blocks'; known tasks: " + ", ".join(sorted(TASKS))
     assert main(["collect", "--task", "insertion", "--cameras", "side", "--out", str(tmp_path / "y")]) == 2
     assert "unknown camera(s) ['side']" in capsys.readouterr().err
     with pytest.raises(SystemExit):

@@ -60,12 +60,22 @@ def test_row_key_matches_every_recipe():
     assert viz.row_key("mae_act_u") == "mae_act_u" and viz.row_key("ae_act_uk") == "ae_act_uk"
     assert viz.row_key("mini/act_separate_transfer_cube_images") == "act_separate"
     assert viz.row_key("tiny") is None and viz.row_key("mae_act_uhk") is None
-    stems = [p.stem for p in (ROOT / "recipes").glob("*.yaml")] + [
+    stems = [p.stem for p in (ROOT / "recipes").glob("*.yaml") if p.stem != "quickstart"] + [
         f"mini/{p.stem}" for p in (ROOT / "recipes" / "mini").glob("*.yaml")
     ]
     for name in stems:
         assert viz.row_key(name) is not None, name
         assert viz.row_key(name) == name.rsplit("/", 1)[-1] or viz.row_key(name) == "act_separate", name
+
+
+def test_every_recipe_declares_its_paper_row():
+    from maeact.config import list_recipes, load_recipe
+
+    for name, _ in list_recipes():
+        row = load_recipe(name).paper_row
+        assert row in paper.PAPER, name
+        report = {"name": "anything", "recipe": {"paper_row": row}}
+        assert viz.report_row(report) == row  # the field, not the name, places a report
 
 
 def test_table_order_merge_and_numbers():
