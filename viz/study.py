@@ -130,6 +130,7 @@ def stage_table(rows: dict[str, Row], tasks: list[str], mode: str = "te") -> str
 def curves_figure(rows: dict[str, Row], tasks: list[str]) -> Figure:
     fig = Figure(figsize=(6 * len(tasks), 4), layout="constrained")
     axes = fig.subplots(1, len(tasks), squeeze=False)[0]
+    colors = {name: f"C{i}" for i, name in enumerate(rows)}  # one colour per row in every panel
     for ax, task in zip(axes, tasks, strict=True):
         for name, row in rows.items():
             runs = [r for r in row.runs.get(task, []) if r.curves.get(task)]
@@ -138,7 +139,7 @@ def curves_figure(rows: dict[str, Row], tasks: list[str]) -> Figure:
             steps = sorted(set.intersection(*[{s for s, _ in r.curves[task]} for r in runs]))
             table = [[dict(r.curves[task])[s] for r in runs] for s in steps]
             mean = [statistics.fmean(v) for v in table]
-            line = ax.plot(steps, mean, marker="o", label=f"{name} ({len(runs)} seeds)")[0]
+            line = ax.plot(steps, mean, marker="o", color=colors[name], label=f"{name} ({len(runs)} seeds)")[0]
             ax.fill_between(steps, [min(v) for v in table], [max(v) for v in table], color=line.get_color(), alpha=0.15)
         ax.set_title(f"{TASK_LABELS.get(task, task)}: selection rollouts (TE)")
         ax.set_xlabel("training step")
