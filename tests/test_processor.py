@@ -92,3 +92,29 @@ def test_mirror_tasks_swap_the_arms(tiny_dataset_root):
     assert groups["left"] == get_task("insertion").contact_groups()["right"]
     pose = np.array([0.1, 0.45, 0.2, 0.9, 0.1, 0.3, 0.2, 1.0])
     np.testing.assert_allclose(mirror_pose(mirror_pose(pose)), pose)  # an involution
+
+
+def test_per_task_statistics_follow_the_policys_belief_at_deployment(tiny_dataset_root, tmp_path):
+    from maeact.checkpoint import load_policy
+    from maeact.deploy import DeployedPolicy
+    from maeact.training import train
+
+    from .conftest import TINY_MAE_ACT
+
+    recipe = load_recipe(None, [*TINY_MAE_ACT, f"data.root={tiny_dataset_root}", f"data.cache_dir={tmp_path / 'c'}",
+                                f"out={tmp_path / 'run'}", "data.qpos_normalization=per_task",
+                                "data.normalization=per_task", "train.steps=2", "train.device=cpu"])  # fmt: skip
+    policy, saved, processor = load_policy(train(recipe, progress=False) / "last.pt")
+    assert processor.needs_belief
+    env = AlohaEnv("insertion", cameras=(), max_steps=3)
+    deployed = DeployedPolicy(policy, saved, processor, "insertion", temporal_ensemble=True)
+    td = env.reset()
+    action = deployed.act(td, first=True)
+    belief = deployed.believed_task()
+    # the observation the policy acted on was normalised with the task it believes, and so is the action
+    looked = deployed.policy_input(td)["observation", "qpos"][0]
+    torch.testing.assert_close(
+        looked, processor.normalize_qpos(td["observation", "qpos"].float(), torch.tensor(belief))
+    )
+    torch.testing.assert_close(processor.normalize_action(action[None], torch.tensor([belief])),
+                               deployed.tap.last["action_pred"][:, 0], atol=1e-5, rtol=1e-5)  # fmt: skip
