@@ -69,7 +69,11 @@ def build_report(ckpt, payload: dict, recipe, tasks, modes, seeds, episodes, res
         "weights": "ema" if payload.get("ema") is not None else "raw",
         "name": recipe.name,
         "maeact_version": maeact.__version__,
-        "protocol": {"episodes_per_seed": episodes, "seeds": seeds, "max_steps": max_steps or 400},
+        "protocol": {
+            "episodes_per_seed": episodes,
+            "seeds": seeds,
+            "max_steps": max_steps or max(get_task(t).episode_len for t in tasks),
+        },
         "recipe": to_dict(recipe),
         "summary": summaries(results, tasks, modes, seeds),
         "episodes": [episode_record(r) for r in results],

@@ -87,9 +87,14 @@ class RolloutWorker:
         key = (task, cameras, size, shadows, max_steps)
         if key not in self._envs:
             from maeact.envs.aloha import AlohaEnv
+            from maeact.processor import DEFAULT_RENDER
 
             self._envs[key] = AlohaEnv(
-                task, cameras=cameras, image_size=size or (480, 640), shadows=shadows, max_steps=max_steps
+                task,
+                cameras=cameras,
+                image_size=size or tuple(DEFAULT_RENDER["image_size"]),
+                shadows=shadows,
+                max_steps=max_steps,
             )
         return self._envs[key]
 
