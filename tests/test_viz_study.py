@@ -37,7 +37,7 @@ def test_study_rows_merge_the_separate_halves_and_average_over_seeds(tmp_path):
     table = study.study_table(rows, ["insertion", "transfer_cube"])
     separate = next(line for line in table.splitlines() if line.startswith("| act_separate_d256"))
     assert "**0.50 ± 0.10** (0.40, 0.60; 100 ep)" in separate  # insertion w/ TE over the two seeds
-    assert "**0.95 ± 0.05**" in separate and "0 (500), 1 (1000)" in separate
+    assert "**0.95 ± 0.05**" in separate and "| 0 (500), 1 (1000) |" in separate
     study.main([str(tmp_path), "--out", str(tmp_path / "fig")])
     for name in ("curves.png", "success.png"):
         assert matplotlib.image.imread(tmp_path / "fig" / name).shape[0] > 100

@@ -98,8 +98,12 @@ def study_table(rows: dict[str, Row], tasks: list[str]) -> str:
     )
     lines = [head + " |", "| --- | --- |" + " --- |" * (len(tasks) * len(MODES))]
     for name, row in rows.items():
-        picked = sorted({(r.seed, r.step) for runs in row.runs.values() for r in runs}, key=str)
-        seeds = ", ".join(f"{seed} ({step})" for seed, step in picked)
+        per_task = {t: ", ".join(f"{r.seed} ({r.step})" for r in sorted(runs, key=lambda r: r.seed))
+                    for t, runs in row.runs.items()}  # fmt: skip
+        if len(set(per_task.values())) == 1:
+            seeds = next(iter(per_task.values()))
+        else:  # a merged separate row: each task has its own runs
+            seeds = "; ".join(f"{TASK_LABELS.get(t, t)}: {v}" for t, v in per_task.items())
         cells = []
         for t in tasks:
             for m in MODES:
