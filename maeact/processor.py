@@ -19,6 +19,7 @@ Training (:meth:`PolicyProcessor.training_batch`) picks per-task statistics by t
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import torch
 import torch.nn.functional as F
@@ -79,6 +80,11 @@ class PolicyProcessor:
     presence_flags: bool = False
     render: dict[str, dict] = field(default_factory=dict)
     """task -> ``{"image_size": [H, W], "shadows": bool}`` of the training data's rendering."""
+
+    @cached_property
+    def _slots(self) -> tuple[list[Tensor], Tensor]:
+        """The slot layout of the training tasks, computed once (deployment reads it every step)."""
+        return object_slots(self.tasks)
 
     @property
     def needs_belief(self) -> bool:
@@ -152,7 +158,7 @@ class PolicyProcessor:
                     f"a state-only policy trained on {self.tasks} cannot run {env_task!r}: its object slots "
                     "exist only for the training tasks"
                 )
-            slots, owned = object_slots(self.tasks)
+            slots, owned = self._slots
             index = self.tasks.index(env_task)
             state = torch.zeros(owned.shape[1])
             state[slots[index]] = env_obs["env_state"].float()

@@ -21,6 +21,7 @@ from maeact.checkpoint import read_checkpoint, recipe_from_dict
 from maeact.data.dataset import TaskDatasets
 from maeact.losses import build_loss
 from maeact.modules import build_policy
+from maeact.training.stepper import mean_pairwise_cosine, task_gradients
 
 
 def main() -> None:
@@ -44,16 +45,8 @@ def main() -> None:
     torch.manual_seed(args.seed)
     cosines = []
     for _ in range(args.batches):
-        task_losses = loss(next(batches))["task_losses"]
-        grads = []
-        for t in range(task_losses.numel()):
-            g = torch.autograd.grad(task_losses[t], params, retain_graph=True, allow_unused=True)
-            grads.append(
-                torch.cat(
-                    [(x if x is not None else torch.zeros_like(p)).flatten() for x, p in zip(g, params, strict=True)]
-                )
-            )
-        cosines.append(float(torch.nn.functional.cosine_similarity(grads[0], grads[1], dim=0)))
+        grads = task_gradients(loss(next(batches))["task_losses"], params)
+        cosines.append(float(mean_pairwise_cosine(grads)))
     result = {
         "checkpoint": args.ckpt,
         "step": payload["step"],

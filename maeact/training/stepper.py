@@ -12,6 +12,7 @@ from typing import Any
 import torch
 from tensordict import TensorDict, TensorDictBase
 from torch import nn
+from torch.nn.utils import parameters_to_vector
 from torchrl.trainers import OptimizationStepper, Trainer
 
 from maeact.config import TrainConfig
@@ -108,15 +109,8 @@ class TrainStepper(OptimizationStepper):
         the loss (``loss - sum(task_losses)``, e.g. symKL) adds its own gradient unchanged.
         """
         params = [p for p in self.params if p.requires_grad]
-        grads = []
-        for t in range(task_losses.numel()):
-            g = torch.autograd.grad(task_losses[t], params, retain_graph=True, allow_unused=True)
-            grads.append(
-                torch.cat(
-                    [(x if x is not None else torch.zeros_like(p)).reshape(-1) for x, p in zip(g, params, strict=True)]
-                )
-            )
-        cosine = _mean_pairwise_cosine(grads)
+        grads = task_gradients(task_losses, params)
+        cosine = mean_pairwise_cosine(grads)
         if self.grad_method == "sum":
             loss.backward()
             return cosine
@@ -162,7 +156,19 @@ def pcgrad(grads: list[torch.Tensor], generator: torch.Generator | None = None) 
     return torch.stack(projected).sum(0)
 
 
-def _mean_pairwise_cosine(grads: list[torch.Tensor]) -> torch.Tensor:
+def task_gradients(task_losses: torch.Tensor, params: list[torch.Tensor]) -> list[torch.Tensor]:
+    """The flat gradient of each task's loss w.r.t. ``params`` (zeros where a task does not reach a parameter);
+    the graph is kept, so the total loss can still be backpropagated afterwards."""
+    grads = []
+    for t in range(task_losses.numel()):
+        g = torch.autograd.grad(task_losses[t], params, retain_graph=True, allow_unused=True)
+        grads.append(
+            parameters_to_vector([x if x is not None else torch.zeros_like(p) for x, p in zip(g, params, strict=True)])
+        )
+    return grads
+
+
+def mean_pairwise_cosine(grads: list[torch.Tensor]) -> torch.Tensor:
     values = [
         torch.nn.functional.cosine_similarity(grads[i], grads[j], dim=0)
         for i in range(len(grads))
