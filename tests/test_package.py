@@ -1,4 +1,5 @@
-"""An installed wheel (not the editable checkout) ships the recipes and finds them from any folder."""
+"""An installed wheel (not the editable checkout) ships the recipes and the model files, and finds them from any
+folder."""
 
 from __future__ import annotations
 
@@ -13,7 +14,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 @pytest.mark.slow
-def test_wheel_ships_the_recipes(tmp_path):
+def test_wheel_ships_the_recipes_and_models(tmp_path):
     source = tmp_path / "source"  # a copy: the build writes build/ and *.egg-info into the source tree
     keep = ["pyproject.toml", "README.md", "maeact"]
     for name in keep:
@@ -33,13 +34,16 @@ def test_wheel_ships_the_recipes(tmp_path):
     code = (
         "import maeact, maeact.config as c; from maeact.config import list_recipes; "
         "print(maeact.__file__); print(c.RECIPES_DIR); print(len(list_recipes())); "
-        "print(c.load_recipe('study/mae_act_ukh_d256').model.hidden_dim)"
+        "print(c.load_recipe('study/mae_act_ukh_d256').model.hidden_dim); "
+        "import importlib.resources as r; "
+        "print(sum(p.name.endswith('.xml') for p in (r.files('maeact.envs') / 'models').iterdir()))"
     )
     elsewhere = tmp_path / "elsewhere"
     elsewhere.mkdir()
     out = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True, cwd=elsewhere,
                          env={"PYTHONPATH": str(target), "PATH": "/usr/bin:/bin"})  # fmt: skip
-    package, recipes, count, hidden = out.stdout.split()
+    package, recipes, count, hidden, models = out.stdout.split()
     assert package.startswith(str(target)) and recipes.startswith(str(target))
     shipped = [p for p in (ROOT / "recipes").rglob("*.yaml") if not any(s.startswith("_") for s in p.parts[-2:])]
     assert int(count) == len(shipped) and hidden == "256"
+    assert int(models) == len(list((ROOT / "maeact" / "envs" / "models").glob("*.xml"))) > 0
