@@ -81,3 +81,60 @@ def insertion_reward(c: ContactChecker) -> int:
     if c.touch("socket", "left") and c.touch("peg", "right"):
         return 2 if lifted else 1
     return 0
+
+
+LEFT_FINGERS = (LEFT_FINGER, "vx300s_left/10_right_gripper_finger")
+"""Both finger geoms of the left gripper."""
+RIGHT_FINGERS = ("vx300s_right/10_left_gripper_finger", RIGHT_FINGER)
+"""Both finger geoms of the right gripper."""
+BIN_WALLS = ("bin_wall-1", "bin_wall-2", "bin_wall-3", "bin_wall-4")
+
+
+def stack_cube_groups() -> dict[str, tuple[str, ...]]:
+    return {
+        "top": ("red_box",),
+        "bottom": ("blue_box",),
+        "left": LEFT_FINGERS,
+        "right": RIGHT_FINGERS,
+        "table": ("table",),
+    }
+
+
+def stack_cube_reward(c: ContactChecker) -> int:
+    """1 a finger of the right gripper on the red (top) cube; 2 and the red cube off the table; 3 the red cube
+    touches the blue (lower) cube, off the table; 4 the red cube rests on the blue one: it touches the blue cube,
+    not the table, and no finger of either gripper touches it (the gripper has let go)."""
+    top_on_table = c.touch("top", "table")
+    if c.touch("top", "bottom") and not top_on_table:
+        held = c.touch("top", "right") or c.touch("top", "left")
+        return 3 if held else 4
+    if c.touch("top", "right"):
+        return 1 if top_on_table else 2
+    return 0
+
+
+def cube_to_bin_groups() -> dict[str, tuple[str, ...]]:
+    return {
+        "cube": ("red_box",),
+        "bin": ("bin_floor", *BIN_WALLS),
+        "bin_floor": ("bin_floor",),
+        "left": LEFT_FINGERS,
+        "right": RIGHT_FINGERS,
+        "table": ("table",),
+    }
+
+
+def cube_to_bin_reward(c: ContactChecker) -> int:
+    """1 a finger of the right gripper on the cube; 2 and the cube off the table; 3 the cube touches the bin (floor
+    or a wall), off the table; 4 the cube lies in the bin: it touches the bin's floor, not the table, and no finger
+    of either gripper touches it (dropped, not held)."""
+    cube_on_table = c.touch("cube", "table")
+    if not cube_on_table:
+        held = c.touch("cube", "right") or c.touch("cube", "left")
+        if c.touch("cube", "bin_floor") and not held:
+            return 4
+        if c.touch("cube", "bin"):
+            return 3
+    if c.touch("cube", "right"):
+        return 1 if cube_on_table else 2
+    return 0

@@ -150,6 +150,69 @@ def insertion_script(init_left: np.ndarray, init_right: np.ndarray, env_state: n
     return BimanualScript(left, right)
 
 
+def _pick_waypoints(init: np.ndarray, cube: np.ndarray, quat: np.ndarray) -> list[Waypoint]:
+    """Steps 0-170 of a pick: over the cube open, down, close (transfer_cube's right-arm approach and grasp)."""
+    return [
+        _wp(0, init[:3], init[3:], 0),
+        _wp(90, cube + [0, 0, 0.08], quat, 1),
+        _wp(130, cube + [0, 0, -0.015], quat, 1),
+        _wp(170, cube + [0, 0, -0.015], quat, 0),
+    ]
+
+
+def _hold(init: np.ndarray) -> WaypointTrajectory:
+    """An arm that stays where it starts, gripper closed."""
+    return WaypointTrajectory([_wp(0, init[:3], init[3:], 0)])
+
+
+STACK_PLACE_Z = 0.085
+"""Mocap height that sets the grasped red cube down on the blue one (blue top 0.05 m, red half-size 0.02 m, the
+grasp 0.015 m above the red cube's centre): the red cube touches the blue one while still held (stage 3), then
+the gripper opens (stage 4)."""
+
+
+def stack_cube_script(init_left: np.ndarray, init_right: np.ndarray, env_state: np.ndarray) -> BimanualScript:
+    """Right arm picks the red cube, carries it over the blue cube, sets it down on top and lets go."""
+    red, blue = env_state[:3], env_state[7:10]
+    quat = quat_mul(init_right[3:], axis_angle_quat((0, 1, 0), -60))
+    place = np.array([blue[0], blue[1], STACK_PLACE_Z])
+    right = WaypointTrajectory(
+        [
+            *_pick_waypoints(init_right, red, quat),
+            _wp(200, red + [0, 0, 0.1], quat, 0),
+            _wp(260, place + [0, 0, 0.06], quat, 0),
+            _wp(300, place, quat, 0),
+            _wp(320, place, quat, 1),
+            _wp(360, place + [0, 0, 0.1], quat, 1),
+            _wp(400, place + [0, 0, 0.1], quat, 1),
+        ]
+    )
+    return BimanualScript(_hold(init_left), right)
+
+
+BIN_DROP_Z = 0.12
+"""Mocap height over the bin where the cube is let go (its underside ~0.08 m up, the walls 0.04 m high)."""
+
+
+def cube_to_bin_script(init_left: np.ndarray, init_right: np.ndarray, env_state: np.ndarray) -> BimanualScript:
+    """Right arm picks the cube, carries it over the bin and drops it in."""
+    cube, bin_ = env_state[:3], env_state[7:10]
+    quat = quat_mul(init_right[3:], axis_angle_quat((0, 1, 0), -60))
+    drop = np.array([bin_[0], bin_[1], BIN_DROP_Z])
+    right = WaypointTrajectory(
+        [
+            *_pick_waypoints(init_right, cube, quat),
+            _wp(200, cube + [0, 0, 0.1], quat, 0),
+            _wp(270, drop, quat, 0),
+            _wp(290, drop, quat, 0),
+            _wp(310, drop, quat, 1),
+            _wp(350, drop + [0, 0, 0.08], quat, 1),
+            _wp(400, drop + [0, 0, 0.08], quat, 1),
+        ]
+    )
+    return BimanualScript(_hold(init_left), right)
+
+
 # -- mirror images: the same task with the arms' roles swapped ---------------------------------------------------
 TABLE_CENTRE_Y = 0.5
 """The scene is symmetric under a half turn about the vertical through (0, 0.5), which swaps the two arms."""

@@ -19,8 +19,9 @@ class TaskSpec:
 
     Attributes:
         name: registry key (also the dataset folder suffix, ``sim_<name>_scripted``).
-        model_file: joint-position model in gym_aloha/assets.
-        ee_model_file: end-effector (mocap) model for scripted demonstrations.
+        model_file: joint-position model: a file of gym_aloha/assets or one of the project's own
+            (``maeact/envs/models``, built on gym-aloha's included robot and scene; see ``assets.asset_path``).
+        ee_model_file: end-effector (mocap) model for scripted demonstrations (either place, likewise).
         objects: free-joint names in ``env_state`` order (7 numbers each: xyz + wxyz).
         sample_objects: rng -> initial object poses (``env_state``), one draw per episode.
         contact_groups: named geom groups the reward reads.
@@ -63,6 +64,21 @@ def sample_peg_and_socket(rng: np.random.Generator) -> np.ndarray:
     peg = _pose(rng.uniform(0.1, 0.2), rng.uniform(0.4, 0.6))
     socket = _pose(rng.uniform(-0.2, -0.1), rng.uniform(0.4, 0.6))
     return np.concatenate([peg, socket])
+
+
+def sample_cube_and_blue_cube(rng: np.random.Generator) -> np.ndarray:
+    """Red cube x in [0.05, 0.2] (within transfer_cube's range, kept clear of the blue one), blue cube x in
+    [-0.15, -0.05]; both y in [0.4, 0.6]."""
+    red = _pose(rng.uniform(0.05, 0.2), rng.uniform(0.4, 0.6))
+    blue = _pose(rng.uniform(-0.15, -0.05), rng.uniform(0.4, 0.6))
+    return np.concatenate([red, blue])
+
+
+def sample_cube_and_bin(rng: np.random.Generator) -> np.ndarray:
+    """Cube x in [0.05, 0.2], bin (centre) x in [-0.15, -0.05]; both y in [0.4, 0.6]; the bin on the table."""
+    cube = _pose(rng.uniform(0.05, 0.2), rng.uniform(0.4, 0.6))
+    bin_ = _pose(rng.uniform(-0.15, -0.05), rng.uniform(0.4, 0.6), z=0.0)
+    return np.concatenate([cube, bin_])
 
 
 def _mirrored_sampler(sampler: ObjectSampler) -> ObjectSampler:
@@ -152,3 +168,35 @@ register(
     )  # peg on the LEFT, socket on the RIGHT: the arms swap roles (stages: 1 right finger on the socket and left
     # finger on the peg; 2 and neither touches the table; 3 peg touches socket, both lifted; 4 peg touches the pin)
 )
+# The red cube of the next two tasks is transfer_cube's (same geom, joint and slot); each adds one object of its own
+# kind. The right arm does the job, as in transfer_cube; stages in the reward functions' docstrings.
+register(
+    TaskSpec(
+        name="stack_cube",
+        model_file="bimanual_viperx_stack_cube.xml",
+        ee_model_file="bimanual_viperx_end_effector_stack_cube.xml",
+        objects=("red_box_joint", "blue_box_joint"),
+        sample_objects=sample_cube_and_blue_cube,
+        contact_groups=rewards.stack_cube_groups,
+        reward=rewards.stack_cube_reward,
+        script=scripted.stack_cube_script,
+        label="Stack Cube",
+    )
+)  # the right arm lifts the red cube and sets it down on the (larger) blue one (stages: 1 a right-gripper
+# finger on the red cube; 2 and it is off the table; 3 it touches the blue cube, off the table; 4 and no finger
+# touches it)
+register(
+    TaskSpec(
+        name="cube_to_bin",
+        model_file="bimanual_viperx_cube_to_bin.xml",
+        ee_model_file="bimanual_viperx_end_effector_cube_to_bin.xml",
+        objects=("red_box_joint", "bin_joint"),
+        sample_objects=sample_cube_and_bin,
+        contact_groups=rewards.cube_to_bin_groups,
+        reward=rewards.cube_to_bin_reward,
+        script=scripted.cube_to_bin_script,
+        label="Cube to Bin",
+    )
+)  # the right arm picks the cube and drops it into an open box (stages: 1 a right-gripper finger on the cube;
+# 2 and it is off the table; 3 it touches the bin, off the table; 4 it touches the bin's floor, not the table, no
+# finger on it)
