@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+from functools import partial
 
 import numpy as np
 import pytest
@@ -11,7 +12,7 @@ from tensordict import TensorDict
 from torchrl.envs import EnvCreator, ParallelEnv
 from torchrl.envs.utils import check_env_specs
 
-from maeact.envs import get_task
+from maeact.envs import TASKS, get_task
 from maeact.envs.aloha import INIT_ENV_STATE_KEY, AlohaEnv
 
 
@@ -22,7 +23,7 @@ def test_mujoco_gl_defaults_to_egl():
     assert os.environ.get("MUJOCO_GL")
 
 
-@pytest.mark.parametrize("task", ["transfer_cube", "insertion", "transfer_cube_mirror", "insertion_mirror"])
+@pytest.mark.parametrize("task", list(TASKS))
 @pytest.mark.parametrize("cameras", [["top"], []])
 def test_check_env_specs(task, cameras):
     env = AlohaEnv(task, cameras=cameras, image_size=(24, 32), shadows=False, max_steps=4, seed=0)
@@ -37,10 +38,11 @@ def test_check_env_specs(task, cameras):
     assert td["observation", "env_state"].shape[-1] == get_task(task).env_state_dim
 
 
-def test_same_seed_same_objects_and_independent_generators():
-    a = AlohaEnv("insertion", cameras=[], seed=3)
-    b = AlohaEnv("insertion", cameras=[], seed=3)
-    c = AlohaEnv("insertion", cameras=[], seed=4)
+@pytest.mark.parametrize("task", ["insertion", "stack_cube", "cube_to_bin"])
+def test_same_seed_same_objects_and_independent_generators(task):
+    a = AlohaEnv(task, cameras=[], seed=3)
+    b = AlohaEnv(task, cameras=[], seed=3)
+    c = AlohaEnv(task, cameras=[], seed=4)
     first = [a.reset()["observation", "env_state"] for _ in range(3)]
     second = [b.reset()["observation", "env_state"] for _ in range(3)]
     for x, y in zip(first, second, strict=True):
@@ -56,6 +58,33 @@ def test_object_ranges():
     xy = torch.stack([env.reset()["observation", "env_state"][:2] for _ in range(20)])
     assert (xy[:, 0] >= 0).all() and (xy[:, 0] <= 0.2).all()
     assert (xy[:, 1] >= 0.4).all() and (xy[:, 1] <= 0.6).all()
+
+
+@pytest.mark.parametrize("task", ["stack_cube", "cube_to_bin"])
+def test_two_object_ranges_keep_the_objects_apart(task):
+    """The red cube (transfer_cube's object) on the right, the blue cube / the bin nearer the centre."""
+    env = AlohaEnv(task, cameras=[], seed=0)
+    states = torch.stack([env.reset()["observation", "env_state"] for _ in range(20)]).reshape(20, 2, 7)
+    red, other = states[:, 0], states[:, 1]
+    assert ((red[:, 0] >= 0.05) & (red[:, 0] <= 0.2)).all() and ((other[:, 0] >= -0.15) & (other[:, 0] <= -0.05)).all()
+    assert ((states[..., 1] >= 0.4) & (states[..., 1] <= 0.6)).all()
+    assert (red[:, 0] - other[:, 0] >= 0.1).all()
+
+
+def test_model_files_ours_and_gym_alohas():
+    """A TaskSpec names either a project model file (maeact/envs/models, built on gym-aloha's included robot and
+    scene, not copies of them) or a gym-aloha one; both get the timestep check and the stiffer mocap weld."""
+    from maeact.envs.assets import MOCAP_WELD_SOLIMP, asset_path, load_physics, model_assets, models_dir
+
+    assert asset_path("bimanual_viperx_stack_cube.xml").parent == models_dir()
+    assert asset_path("bimanual_viperx_transfer_cube.xml").parent != models_dir()
+    assert not list(models_dir().glob("vx300s*")) and not list(models_dir().glob("*.stl"))
+    assert "scene.xml" in model_assets()  # (and no name of ours shadows one of gym-aloha's: it would raise)
+    with pytest.raises(FileNotFoundError, match=r"project's models .* gym_aloha assets"):
+        asset_path("no_such_model.xml")
+    physics = load_physics("bimanual_viperx_end_effector_cube_to_bin.xml", shadows=False)
+    assert physics.model.nmocap == 2 and physics.model.opt.timestep == pytest.approx(0.002)
+    np.testing.assert_allclose(physics.model.eq_solimp[:, :3], [MOCAP_WELD_SOLIMP] * 2)
 
 
 def test_reset_with_given_object_poses():
@@ -94,8 +123,8 @@ def test_success_flag_latches_within_episode():
     assert td["truncated"].item()
 
 
-def _make_env():
-    return AlohaEnv("transfer_cube", cameras=["top"], image_size=(24, 32), shadows=False, max_steps=3)
+def _make_env(task: str = "transfer_cube"):
+    return AlohaEnv(task, cameras=["top"], image_size=(24, 32), shadows=False, max_steps=3)
 
 
 def test_parallel_env_spawn():
@@ -107,6 +136,20 @@ def test_parallel_env_spawn():
         assert td["observation", "images", "top"].shape == (2, 3, 3, 24, 32)
         # Workers are seeded differently: their cubes differ.
         assert not torch.equal(td["observation", "env_state"][0, 0], td["observation", "env_state"][1, 0])
+    finally:
+        env.close()
+
+
+def test_parallel_env_runs_the_new_tasks_side_by_side():
+    """One worker per new task (their specs match: two objects each)."""
+    makers = [EnvCreator(partial(_make_env, task)) for task in ("stack_cube", "cube_to_bin")]
+    env = ParallelEnv(2, makers, mp_start_method="spawn")
+    try:
+        env.set_seed(0)
+        td = env.rollout(3, policy=lambda td: td.set("action", td["observation", "qpos"].clone()))
+        assert td.batch_size == (2, 3)
+        assert td["observation", "env_state"].shape == (2, 3, 14)
+        assert td["observation", "images", "top"].shape == (2, 3, 3, 24, 32)
     finally:
         env.close()
 

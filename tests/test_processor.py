@@ -77,6 +77,17 @@ def test_a_shared_object_shares_its_slot(tiny_dataset_root, tmp_path):
     assert recipe.model.env_state_dim == 7  # one cube slot: the task must be read from where the cube is
 
 
+def test_new_tasks_share_the_cube_slot_and_add_their_own_kinds():
+    from maeact.processor import object_kinds, object_slots
+
+    tasks = ["transfer_cube", "stack_cube", "cube_to_bin"]
+    assert object_kinds(tasks) == ["red_box_joint", "blue_box_joint", "bin_joint"]
+    index, owned = object_slots(tasks)
+    assert owned.shape == (3, 21)
+    assert index[0].tolist() == index[1][:7].tolist() == index[2][:7].tolist() == list(range(7))  # one red cube
+    assert index[1][7:].tolist() == list(range(7, 14)) and index[2][7:].tolist() == list(range(14, 21))
+
+
 def test_mirror_tasks_swap_the_arms(tiny_dataset_root):
     import numpy as np
 

@@ -7,7 +7,8 @@ import pytest
 from gym_aloha.tasks.sim import InsertionTask, TransferCubeTask
 
 from maeact.data.scripted_episode import joint_trajectory, object_poses
-from maeact.envs import get_task
+from maeact.envs import TASKS, get_task
+from maeact.envs.rewards import cube_to_bin_reward, stack_cube_reward
 from maeact.envs.sim import Sim
 
 GYM_TASK = {"transfer_cube": TransferCubeTask, "insertion": InsertionTask}
@@ -42,7 +43,7 @@ def test_reward_stages_match_gym_aloha(task_name):
 
 
 def test_reward_is_zero_at_start():
-    for name in ("transfer_cube", "insertion"):
+    for name in TASKS:
         task = get_task(name)
         sim = Sim(task)
         sim.reset(task.sample_objects(np.random.default_rng(0)))
@@ -73,3 +74,57 @@ def test_mirror_tasks_climb_every_stage_with_the_other_arm(task_name, stages):
         assert max(seen) == 4, f"seed {seed}: the replay did not succeed"
         visited |= set(seen)
     assert visited >= stages  # (a stage can pass within one control step in a single rollout)
+
+
+class _Touching:
+    """A stand-in ContactChecker: the given group pairs touch, nothing else."""
+
+    def __init__(self, *pairs: tuple[str, str]):
+        self.pairs = {frozenset(p) for p in pairs}
+
+    def touch(self, a: str, b: str) -> bool:
+        return frozenset((a, b)) in self.pairs
+
+
+def test_stack_cube_and_cube_to_bin_stages_from_contacts():
+    on_table = ("top", "table")
+    assert stack_cube_reward(_Touching(on_table, ("bottom", "table"))) == 0
+    assert stack_cube_reward(_Touching(on_table, ("top", "right"))) == 1
+    assert stack_cube_reward(_Touching(("top", "right"))) == 2
+    assert stack_cube_reward(_Touching(("top", "right"), ("top", "bottom"))) == 3  # still held
+    assert stack_cube_reward(_Touching(("top", "bottom"))) == 4  # let go, resting on the blue cube
+    assert stack_cube_reward(_Touching(("top", "bottom"), ("top", "left"))) == 3  # the other gripper holds it
+    assert stack_cube_reward(_Touching(("top", "bottom"), on_table)) == 0  # side by side on the table
+    on_table = ("cube", "table")
+    assert cube_to_bin_reward(_Touching(on_table)) == 0
+    assert cube_to_bin_reward(_Touching(on_table, ("cube", "right"))) == 1
+    assert cube_to_bin_reward(_Touching(("cube", "right"))) == 2
+    assert cube_to_bin_reward(_Touching(("cube", "right"), ("cube", "bin"))) == 3  # held against a wall
+    assert cube_to_bin_reward(_Touching(("cube", "bin"))) == 3  # lying on the rim
+    assert cube_to_bin_reward(_Touching(("cube", "bin"), ("cube", "bin_floor"))) == 4
+    assert cube_to_bin_reward(_Touching(("cube", "bin_floor"), ("cube", "right"), ("cube", "bin"))) == 3
+    assert cube_to_bin_reward(_Touching(("cube", "bin"), on_table)) == 0  # against the bin's outside
+
+
+@pytest.mark.parametrize(("task_name", "stages"), [("stack_cube", {0, 1, 2, 3, 4}), ("cube_to_bin", {0, 1, 2, 4})])
+def test_new_tasks_climb_the_stages_and_end_with_the_job_done(task_name, stages):
+    """The scripted rollouts (end-effector and joint replay) reach the top stage, stay there to the end, and the
+    objects end where the task says: the red cube on the blue one, or inside the bin."""
+    task = get_task(task_name)
+    ee, sim = Sim(task, end_effector=True), Sim(task)
+    visited: set[int] = set()
+    for seed in (0, 1):
+        obs = ee.reset(object_poses(task, seed))
+        script = task.script(*ee.mocap_poses(), obs["env_state"])
+        visited |= {ee.step(script(t))[1] for t in range(task.episode_len)}
+        traj, _ = joint_trajectory(ee, seed)
+        sim.reset(object_poses(task, seed))
+        seen = [sim.step(action)[1] for action in traj]
+        assert max(seen) == 4 and seen[-1] == 4, f"seed {seed}: the replay did not end at the top stage"
+        visited |= set(seen)
+        red, other = sim.env_state().reshape(2, 7)[:, :3]
+        if task_name == "stack_cube":
+            assert np.abs(red[:2] - other[:2]).max() < 0.015 and red[2] == pytest.approx(other[2] + 0.045, abs=0.005)
+        else:
+            assert np.abs(red[:2] - other[:2]).max() < 0.05 - 0.02 and red[2] < 0.04  # within the walls
+    assert visited >= stages  # (cube_to_bin drops the cube straight onto the floor: stage 3 is skipped)
