@@ -13,7 +13,6 @@ import hashlib
 import json
 import logging
 import shutil
-import sys
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -22,11 +21,11 @@ import numpy as np
 import torch
 from tensordict import TensorDict
 from torchrl.data import RandomSampler, TensorDictReplayBuffer, TensorStorage
-from tqdm.auto import tqdm
 
 import maeact
 from maeact.data.hdf5 import list_episodes, read_episode
 from maeact.data.normalize import NormStats
+from maeact.data.progress import progress_bar
 from maeact.processor import DEFAULT_RENDER, PolicyProcessor, object_slots, resize_images
 
 log = logging.getLogger(__name__)
@@ -208,24 +207,20 @@ def _build_cache(cache: Path, sources: list[SourceEpisodes], cameras, size, chun
     tasks = [s.task for s in sources]
     slots = object_slots(tasks)
     total = sum(len(s.train) + len(s.val) for s in sources)
-    bar = tqdm(total=total, desc="build dataset cache", unit="ep", disable=not progress)
     episode = 0
-    try:
-        for task_id, s in enumerate(sources):
-            for split in SPLITS:
-                parts = []
-                for path in getattr(s, split):
-                    parts.append(_episode_rows(path, task_id, episode, slots, cameras, size, chunk))
-                    episode += 1
-                    bar.update(1)
-                torch.cat(parts).memmap_(tmp / s.task / split)
-    except BaseException:
-        bar.close()
-        if progress:
-            print(file=sys.stderr, flush=True)  # the error goes below the bar, not onto its line
-        shutil.rmtree(tmp, ignore_errors=True)  # a failed build leaves nothing behind
-        raise
-    bar.close()
+    with progress_bar(total, "build dataset cache", "ep", progress) as bar:
+        try:
+            for task_id, s in enumerate(sources):
+                for split in SPLITS:
+                    parts = []
+                    for path in getattr(s, split):
+                        parts.append(_episode_rows(path, task_id, episode, slots, cameras, size, chunk))
+                        episode += 1
+                        bar.update(1)
+                    torch.cat(parts).memmap_(tmp / s.task / split)
+        except BaseException:
+            shutil.rmtree(tmp, ignore_errors=True)  # a failed build leaves nothing behind
+            raise
     meta = {
         "tasks": tasks,
         "cameras": cameras,

@@ -27,6 +27,9 @@ START_ARM_POSE = np.array(
 
 ARM_DOF = 6
 ACTION_DIM = 14
+_ARM_JOINTS = ("waist", "shoulder", "elbow", "forearm_roll", "wrist_angle", "wrist_rotate", "gripper")
+JOINT_NAMES: tuple[str, ...] = tuple(f"{side}_{joint}" for side in ("left", "right") for joint in _ARM_JOINTS)
+"""Names of the 14 qpos / action entries, in the policy-facing order."""
 N_ROBOT_QPOS = 16
 _LEFT_ARM, _RIGHT_ARM = slice(0, 6), slice(8, 14)
 _LEFT_FINGER, _RIGHT_FINGER = 6, 14

@@ -11,12 +11,7 @@ from typing import Any
 
 import rerun.blueprint as rrb
 
-from maeact.envs.robot import ACTION_DIM
-
-_ARM_JOINTS = ("waist", "shoulder", "elbow", "forearm_roll", "wrist_angle", "wrist_rotate", "gripper")
-JOINT_NAMES: tuple[str, ...] = tuple(f"{side}_{joint}" for side in ("left", "right") for joint in _ARM_JOINTS)
-"""Names of the 14 qpos / action entries, in the policy-facing order of `maeact.envs.robot`."""
-assert len(JOINT_NAMES) == ACTION_DIM
+from maeact.envs.robot import JOINT_NAMES
 
 
 def episode_prefix(index: int) -> str:
@@ -59,13 +54,13 @@ def _episode_view(ep: EpisodeLayout) -> rrb.Container:
             rrb.TimeSeriesView(name=j, origin=root, contents=[f"$origin/qpos/{j}", f"$origin/action/{j}"])
             for j in JOINT_NAMES
         ],
-        grid_columns=len(_ARM_JOINTS),
+        grid_columns=len(JOINT_NAMES) // 2,  # one row per arm
         name="qpos vs action",
     )
     if ep.has_chunk:
         chunks = rrb.Grid(
             *[rrb.BarChartView(name=j, origin=f"{root}/action_chunk/{j}") for j in JOINT_NAMES],
-            grid_columns=len(_ARM_JOINTS),
+            grid_columns=len(JOINT_NAMES) // 2,  # one row per arm
             name="predicted chunk",
         )
         joints = rrb.Tabs(joints, chunks)
