@@ -331,6 +331,60 @@ def _run_view(args: argparse.Namespace) -> None:
     print(f"recording: {path}  (open it with `rerun {path}`)")
 
 
+# -- LeRobot datasets ----------------------------------------------------------------------------------------
+def _camera_map(text: str) -> tuple[str, str]:
+    name, sep, key = text.partition("=")
+    if not sep or not name or not key:
+        raise argparse.ArgumentTypeError(f"expected NAME=KEY (e.g. top=observation.images.top), got {text!r}")
+    return name, key
+
+
+def _add_import_lerobot(sub) -> None:
+    p = sub.add_parser("import-lerobot", help="a local LeRobotDataset folder (v3.0) -> ACT episode files")
+    p.add_argument("folder", type=Path, help="LeRobotDataset root (holds meta/info.json)")
+    p.add_argument("--task", required=True, help="registry task the episodes demonstrate (sets the evaluation env)")
+    p.add_argument("--out", type=Path, help="output folder (default data/sim_<task>_scripted)")
+    p.add_argument("--lerobot-task", default=None, help="import only episodes of this task string")
+    p.add_argument("--episodes", type=_at_least(1), default=None, help="first K episodes (default all)")
+    p.add_argument("--state-key", default="observation.state", help="14-D joint positions (default %(default)s)")
+    p.add_argument("--action-key", default="action", help="14-D joint targets (default %(default)s)")
+    p.add_argument("--velocity-key", default="observation.velocity", help="14-D joint velocities, if present")
+    p.add_argument("--env-state-key", default="observation.environment_state", help="object poses, if present")
+    p.add_argument(
+        "--camera",
+        type=_camera_map,
+        action="append",
+        default=[],
+        help="NAME=KEY, repeatable (default: every observation.images.<NAME>)",
+    )
+    p.set_defaults(func=_run_import_lerobot)
+
+
+def _run_import_lerobot(args: argparse.Namespace) -> None:
+    from maeact.data.lerobot import FeatureKeys, import_lerobot
+
+    keys = FeatureKeys(args.state_key, args.action_key, args.velocity_key, args.env_state_key, dict(args.camera))
+    out = args.out or Path("data") / f"sim_{args.task}_scripted"
+    import_lerobot(args.folder, args.task, out, keys=keys, task_text=args.lerobot_task, episodes=args.episodes)
+    print(f"{args.task}: imported into {out}; train with `maeact train recipe=<recipe> data.root={out.parent}`")
+
+
+def _add_export_lerobot(sub) -> None:
+    p = sub.add_parser("export-lerobot", help="ACT episode files -> a LeRobotDataset folder (v3.0)")
+    p.add_argument("folder", type=Path, help="folder of episode_<i>.hdf5 files")
+    p.add_argument("--out", type=Path, required=True, help="new LeRobotDataset root")
+    p.add_argument("--task-text", default=None, help="task string of every frame (default the task name)")
+    p.add_argument("--episodes", type=_at_least(1), default=None, help="first K episodes (default all)")
+    p.set_defaults(func=_run_export_lerobot)
+
+
+def _run_export_lerobot(args: argparse.Namespace) -> None:
+    from maeact.data.lerobot import export_lerobot
+
+    out = export_lerobot(args.folder, args.out, task_text=args.task_text, episodes=args.episodes)
+    print(f"LeRobotDataset: {out} (open it with LeRobotDataset(repo_id=<any>, root={str(out)!r}))")
+
+
 # -- quickstart ------------------------------------------------------------------------------------------------
 def _add_quickstart(sub) -> None:
     p = sub.add_parser(
@@ -354,7 +408,8 @@ def _run_quickstart(args: argparse.Namespace) -> None:
 
 # -- entry point -----------------------------------------------------------------------------------------------
 COMMANDS: Sequence[Callable] = (
-    _add_collect, _add_info, _add_train, _add_eval, _add_eval_merge, _add_cache, _add_view, _add_quickstart
+    _add_collect, _add_info, _add_train, _add_eval, _add_eval_merge, _add_cache, _add_view, _add_import_lerobot,
+    _add_export_lerobot, _add_quickstart
 )  # fmt: skip
 
 
