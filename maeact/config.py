@@ -116,10 +116,12 @@ class TrainConfig:
     """Episode length of those rollouts (null: the task's 400 steps)."""
     compile: bool = False
     """torch.compile the policy."""
-    amp: bool = False
-    """bf16 autocast."""
-    channels_last: bool = False
-    """channels_last memory format for the image backbone."""
+    amp: bool | str = "auto"
+    """bf16 autocast: true, false or ``auto`` (on for image policies where bf16 is native: CUDA with bf16, CPUs
+    with AMX-BF16 / AVX512-BF16; state-only policies stay fp32; see `maeact.training.fastpath`). The run's
+    config.yaml records what ``auto`` resolved to."""
+    channels_last: bool | str = "auto"
+    """channels_last memory format for the image backbone: true, false or ``auto`` (on for image policies)."""
     num_threads: int | None = None
     """torch CPU threads (null: torch's default)."""
 
@@ -310,6 +312,9 @@ def _validate_train(cfg: TrainConfig) -> None:
         raise RecipeError(f"train.lr_min_ratio must be in [0, 1], got {cfg.lr_min_ratio}")
     if cfg.ema is not None and not 0.0 < cfg.ema < 1.0:
         raise RecipeError(f"train.ema must be a decay in (0, 1) such as 0.999 (or null: off), got {cfg.ema}")
+    for name in ("amp", "channels_last"):
+        if getattr(cfg, name) not in (True, False, "auto"):
+            raise RecipeError(f"train.{name} must be true, false or auto, got {getattr(cfg, name)!r}")
     if cfg.grad_method not in GRAD_METHODS:
         raise RecipeError(f"train.grad_method must be one of {'|'.join(GRAD_METHODS)}, got {cfg.grad_method!r}")
 

@@ -17,6 +17,7 @@ from maeact.checkpoint import CheckpointError, read_checkpoint
 from maeact.cli import run_train_cli
 from maeact.config import RecipeConfig, RecipeError, load_recipe
 from maeact.training import DistContext, RunFolderError, total_steps, train
+from maeact.training.fastpath import cpu_has_native_bf16, resolve_amp
 from maeact.training.hooks import truncate_scalars
 
 from .conftest import TINY_MAE_ACT
@@ -146,6 +147,39 @@ def test_image_policy_with_amp_and_channels_last(tiny_dataset_root, cache_dir, t
     out = train(recipe, progress=False)
     assert all(torch.isfinite(torch.tensor(v)) for _, v in scalars(out, "train/total_loss"))
     assert "module.0.module.body.conv1.weight" in read_checkpoint(out / "last.pt")["model"]
+
+
+def test_auto_fast_path_is_recorded_and_resumes(tiny_dataset_root, cache_dir, tmp_path):
+    """``auto`` resolves before config.yaml is written (bf16 + channels-last for an image policy where bf16 is
+    native, fp32 for a state-only one), and a resume with ``auto`` again is the same optimisation setting."""
+    image = ["data.tasks=[transfer_cube]", "model.observation=images", "model.queries=positional",
+             "model.heads=shared", "loss.latent=false", "train.steps=2", "train.ckpt_every=1"]  # fmt: skip
+    out = train(tiny(tiny_dataset_root, cache_dir, tmp_path / "img", *image), progress=False)
+    recorded = load_recipe(out / "config.yaml").train
+    assert (recorded.amp, recorded.channels_last) == (cpu_has_native_bf16(), True)
+    again = tiny(tiny_dataset_root, cache_dir, tmp_path / "img", *image, "train.steps=3", "resume=true")
+    assert again.train.amp == "auto"
+    train(again, progress=False)
+    assert read_checkpoint(out / "last.pt")["step"] == 3
+    state = train(tiny(tiny_dataset_root, cache_dir, tmp_path / "state", "train.steps=1"), progress=False)
+    recorded = load_recipe(state / "config.yaml").train
+    assert (recorded.amp, recorded.channels_last) == (False, False)
+
+
+def test_native_bf16_is_read_from_the_cpu_flags(tmp_path):
+    with_amx, without = tmp_path / "amx", tmp_path / "plain"
+    with_amx.write_text("processor\t: 0\nflags\t\t: fpu sse avx512f amx_bf16 amx_tile\n")
+    without.write_text("processor\t: 0\nflags\t\t: fpu sse avx2 avx512f\n")
+    assert cpu_has_native_bf16(with_amx) and not cpu_has_native_bf16(without)
+    assert not cpu_has_native_bf16(tmp_path / "missing")
+    cpu = torch.device("cpu")
+    assert resolve_amp(True, "state", cpu) and not resolve_amp(False, "images", cpu)
+    assert resolve_amp("auto", "images", cpu) == cpu_has_native_bf16() and not resolve_amp("auto", "state", cpu)
+
+
+def test_bad_fast_path_value_is_one_line():
+    with pytest.raises(RecipeError, match=r"train\.amp must be true, false or auto, got 'maybe'"):
+        load_recipe("mini/act_separate_transfer_cube", ["train.amp=maybe"])
 
 
 def test_ddp_two_gloo_processes(tiny_dataset_root, cache_dir, tmp_path):

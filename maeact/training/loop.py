@@ -33,6 +33,7 @@ from maeact.losses import MAEACTLoss, build_loss
 from maeact.modules import build_policy
 from maeact.training.dist import DistContext
 from maeact.training.ema import EMAWeights
+from maeact.training.fastpath import resolve_fast_path
 from maeact.training.feed import DatasetFeed
 from maeact.training.hooks import (
     EvaluateRollouts,
@@ -172,7 +173,7 @@ def train(recipe: RecipeConfig, *, progress: bool = True) -> Path:
 def assemble(recipe: RecipeConfig, *, dist: DistContext | None = None, progress: bool = True) -> TrainingRun:
     """Build the dataset, policy, loss, optimiser, feed, loggers and Trainer; restore ``last.pt`` on resume."""
     dist = dist or DistContext()
-    cfg = recipe.train
+    cfg = resolve_fast_path(recipe, dist.device).train  # before anything records or compares the recipe
     out = run_folder(recipe)
     payload = open_run_folder(recipe, out)
     if cfg.num_threads:

@@ -1,0 +1,72 @@
+"""``train.amp: auto`` and ``train.channels_last: auto``: the fast path wherever the hardware and the policy gain.
+
+bf16 autocast pays where matrix units run bf16 natively: CUDA devices with bf16 support and CPUs with AMX-BF16
+or AVX512-BF16. It is chosen automatically for IMAGE policies only: the ResNet backbone dominates their step
+and gains most (1.6x on this project's 2-core Sapphire Rapids with channels-last, issue 11), while the
+state-only policies' matrices are small (D 128-256, ~20 tokens): the gain there is a few percent at most, and
+every state-only result of this project (the CPU studies) was measured in fp32, so ``auto`` keeps them there.
+channels-last memory format serves the convolutions, so ``auto`` turns it on for image policies. An explicit
+true/false always wins. `resolve_fast_path` writes the decision into the recipe before the run folder's
+config.yaml is written, so the record says what ran.
+"""
+
+from __future__ import annotations
+
+import functools
+import logging
+from pathlib import Path
+
+import torch
+
+from maeact.config import RecipeConfig
+
+log = logging.getLogger(__name__)
+
+BF16_CPU_FLAGS = ("amx_bf16", "avx512_bf16")
+"""/proc/cpuinfo flags of native bf16 matrix instructions (oneDNN only emulates bf16 without them)."""
+
+
+@functools.cache
+def cpu_has_native_bf16(cpuinfo: Path = Path("/proc/cpuinfo")) -> bool:
+    """Whether this CPU multiplies bf16 matrices natively (Linux flags; elsewhere: no)."""
+    try:
+        flags = next((line for line in cpuinfo.read_text().splitlines() if line.startswith("flags")), "").split()
+    except OSError:
+        return False
+    return any(flag in flags for flag in BF16_CPU_FLAGS)
+
+
+def has_fast_bf16(device: torch.device) -> bool:
+    """Native bf16 on `device`: CUDA with bf16 support, or a CPU with AMX-BF16 / AVX512-BF16."""
+    if device.type == "cuda":
+        return torch.cuda.is_available() and torch.cuda.is_bf16_supported()
+    if device.type == "cpu":
+        return cpu_has_native_bf16()
+    return False
+
+
+def resolve_amp(setting: bool | str, observation: str, device: torch.device) -> bool:
+    """bf16 autocast on or off: `setting` when it is a bool; ``auto`` = an image policy on native-bf16 hardware."""
+    if isinstance(setting, bool):
+        return setting
+    return observation == "images" and has_fast_bf16(device)
+
+
+def resolve_channels_last(setting: bool | str, observation: str) -> bool:
+    """channels-last on or off: `setting` when it is a bool; ``auto`` = on for image policies."""
+    if isinstance(setting, bool):
+        return setting
+    return observation == "images"
+
+
+def resolve_fast_path(recipe: RecipeConfig, device: torch.device) -> RecipeConfig:
+    """Replace ``auto`` in ``recipe.train.amp`` / ``channels_last`` by what it means on `device` (in place)."""
+    cfg, observation = recipe.train, recipe.model.observation
+    amp, channels_last = (
+        resolve_amp(cfg.amp, observation, device),
+        resolve_channels_last(cfg.channels_last, observation),
+    )
+    if "auto" in (cfg.amp, cfg.channels_last):
+        log.info("fast path (%s policy on %s): amp=%s, channels_last=%s", observation, device.type, amp, channels_last)
+    cfg.amp, cfg.channels_last = amp, channels_last
+    return recipe
