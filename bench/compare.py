@@ -16,56 +16,33 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import statistics
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import torch
 
 sys.path.insert(0, str(Path(__file__).parent))
-from peer_lerobot import BATCH, CHUNK, SHAPES
+from peer_lerobot import BATCH, CHUNK, SHAPES  # the shapes are defined once, beside the peer
+from policy import make_batch, timed, train_step_fn  # bench/policy.py: the same step everywhere
 
 import maeact  # noqa: F401  (before tensordict: preloads triton ahead of EGL)
-from maeact.modules import ModelConfig, build_policy, parameter_groups
+from maeact.modules import ModelConfig, build_policy
 from maeact.training.fastpath import resolve_amp, resolve_channels_last
 
 DEFAULT_PEER = Path("/work/lerobot-venv/bin/python")
 
 
 def our_step_time(shape: str, amp: bool, channels_last: bool, steps: int, warmup: int) -> float:
+    """Median seconds of our training step at `shape` (bench/policy.py's step: the same loss as the peer's)."""
     h, w, dim, ff, enc, vae = SHAPES[shape]
     cfg = ModelConfig(hidden_dim=dim, ff_dim=ff, enc_layers=enc, cvae_layers=vae, decoder_layers=1, chunk_size=CHUNK)
     torch.manual_seed(0)
     policy = build_policy(cfg).train()
     if channels_last:
         policy = policy.to(memory_format=torch.channels_last)
-    optimizer = torch.optim.AdamW(parameter_groups(policy, lr=1e-5, backbone_lr=1e-5), weight_decay=1e-4)
-    from tensordict import TensorDict
-
-    images = torch.randint(0, 256, (BATCH, 3, h, w), dtype=torch.uint8)
-    if channels_last:
-        images = images.contiguous(memory_format=torch.channels_last)
-    data = TensorDict({"observation": {"qpos": torch.randn(BATCH, 14), "images": {"top": images}},
-                       "action": torch.randn(BATCH, CHUNK, 14),
-                       "action_is_pad": torch.zeros(BATCH, CHUNK, dtype=torch.bool),
-                       "task_id": torch.zeros(BATCH, dtype=torch.long)}, batch_size=[BATCH])  # fmt: skip
-    valid = (~data["action_is_pad"]).unsqueeze(-1).float()
-    times = []
-    for i in range(warmup + steps):
-        start = time.perf_counter()
-        with torch.autocast("cpu", dtype=torch.bfloat16, enabled=amp):
-            out = policy(data.clone(False))
-            l1 = ((out["action_pred"].float() - data["action"]).abs() * valid).mean()
-            mu, logvar = out["latent", "mu"].float(), out["latent", "logvar"].float()
-            kl = (-0.5 * (1 + logvar - mu.square() - logvar.exp())).sum(-1).mean()
-        optimizer.zero_grad(set_to_none=True)
-        (l1 + 10 * kl).backward()
-        optimizer.step()
-        if i >= warmup:
-            times.append(time.perf_counter() - start)
-    return statistics.median(times)
+    data = make_batch(cfg, BATCH, (h, w), True, "cpu", channels_last=channels_last)
+    return timed(train_step_fn(policy, data, amp=amp), steps, warmup, "cpu")
 
 
 def peer_step_times(python: Path, shapes: list[str], steps: int, warmup: int, threads: int) -> dict[str, dict]:

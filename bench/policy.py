@@ -36,10 +36,16 @@ class Case:
     infer_iters: int
 
 
-def make_batch(cfg: ModelConfig, batch: int, image_hw: tuple[int, int], train: bool, device: str) -> TensorDict:
+def make_batch(
+    cfg: ModelConfig, batch: int, image_hw: tuple[int, int], train: bool, device: str, channels_last: bool = False
+) -> TensorDict:
     obs: dict = {"qpos": torch.randn(batch, cfg.qpos_dim)}
     if cfg.observation == "images":
-        obs["images"] = {cam: torch.randint(0, 256, (batch, 3, *image_hw), dtype=torch.uint8) for cam in cfg.cameras}
+        fmt = torch.channels_last if channels_last else torch.contiguous_format
+        obs["images"] = {
+            cam: torch.randint(0, 256, (batch, 3, *image_hw), dtype=torch.uint8).contiguous(memory_format=fmt)
+            for cam in cfg.cameras
+        }
     else:
         obs["env_state"] = torch.randn(batch, cfg.env_state_dim or 0)
     data: dict = {"observation": obs}
@@ -66,15 +72,18 @@ def timed(fn: Callable[[], None], iters: int, warmup: int, device: str) -> float
     return statistics.median(times)
 
 
-def train_step_fn(policy: TensorDictSequential, data: TensorDict) -> Callable[[], None]:
+def train_step_fn(policy: TensorDictSequential, data: TensorDict, amp: bool = False) -> Callable[[], None]:
+    """One optimiser step (forward + L1 + 10 KL + backward + AdamW), under bf16 autocast when ``amp``."""
     optimizer = torch.optim.AdamW(parameter_groups(policy, lr=1e-5, backbone_lr=1e-5), weight_decay=1e-4)
     valid = (~data["action_is_pad"]).unsqueeze(-1).float()
+    device_type = data.device.type if data.device is not None else "cpu"
 
     def step() -> None:
-        out = policy(data.clone(False))
-        l1 = ((out["action_pred"] - data["action"]).abs() * valid).sum() / valid.sum().clamp(min=1)
-        mu, logvar = out["latent", "mu"], out["latent", "logvar"]
-        kl = (-0.5 * (1 + logvar - mu.square() - logvar.exp())).sum(-1).mean()
+        with torch.autocast(device_type, dtype=torch.bfloat16, enabled=amp):
+            out = policy(data.clone(False))
+            l1 = ((out["action_pred"].float() - data["action"]).abs() * valid).sum() / valid.sum().clamp(min=1)
+            mu, logvar = out["latent", "mu"].float(), out["latent", "logvar"].float()
+            kl = (-0.5 * (1 + logvar - mu.square() - logvar.exp())).sum(-1).mean()
         optimizer.zero_grad(set_to_none=True)
         (l1 + 10 * kl).backward()
         optimizer.step()
@@ -82,9 +91,11 @@ def train_step_fn(policy: TensorDictSequential, data: TensorDict) -> Callable[[]
     return step
 
 
-def infer_fn(policy: TensorDictSequential, data: TensorDict) -> Callable[[], None]:
+def infer_fn(policy: TensorDictSequential, data: TensorDict, amp: bool = False) -> Callable[[], None]:
+    device_type = data.device.type if data.device is not None else "cpu"
+
     def step() -> None:
-        with torch.no_grad():
+        with torch.no_grad(), torch.autocast(device_type, dtype=torch.bfloat16, enabled=amp):
             policy(data.clone(False))
 
     return step

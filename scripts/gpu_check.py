@@ -1,26 +1,73 @@
-"""Short GPU check of the paper-scale configs (issue 6): a few hundred reference training steps + a 2-episode eval.
+"""Short GPU check of the paper-scale configs (issues 6, 11), in one call on the first GPU this project gets.
 
-    python scripts/gpu_check.py [--steps 300] [--out results/gpu-check]
+    python scripts/gpu_check.py [--steps 300] [--out results/gpu-check]      # speed table, then the short runs
+    python scripts/gpu_check.py --speed-only                                # the speed table only (~2 min)
 
-Collects 3 scripted episodes per task at 480x640, trains the reference ACT (`act_separate_transfer_cube`) and
-MAE-ACT U+K+H (`mae_act_ukh`) for `--steps` steps on the GPU, and prints/saves the median step time, samples/s
-and peak GPU memory, then evaluates each `best.pt` on 2 episodes per task (both modes). Needs a CUDA device.
+1. Speed (issue 11's GPU goals): the reference ACT (`act_separate_transfer_cube`) and MAE-ACT U+K+H
+   (`mae_act_ukh`) at paper scale, synthetic batch 8 at 480x640, in fp32, bf16 autocast and bf16 +
+   `torch.compile`: median training step (bench/policy.py's step), peak GPU memory, and inference latency at
+   batch 1 (goal: < 10 ms; the step goal, >= 2.5x LeRobot's default fp32 step, needs LeRobot's figure on the
+   same GPU: `bench/peer_lerobot.py` in a scratch venv, where one can be made).
+2. Collects 3 scripted episodes per task at 480x640, trains both rows for `--steps` steps on the GPU (the
+   default fast path: `train.amp=auto`), prints/saves the median samples/s and peak GPU memory, then evaluates
+   each `best.pt` on 2 episodes per task (both modes). Needs a CUDA device.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
 from pathlib import Path
 
 import torch
 
 import maeact
-from maeact.config import load_recipe
+from maeact.config import RecipeConfig, load_recipe
 from maeact.data.collect import collect
 from maeact.evaluation import evaluate
 from maeact.training import train
+
+SPEED_MODES = (("fp32", False, False), ("bf16", True, False), ("bf16 + compile", True, True))
+
+
+def speed_table(device: str, steps: int, out: Path, image_hw=(480, 640), modes=SPEED_MODES) -> dict:
+    """Training step, peak memory and batch-1 inference of both paper-scale rows in each precision mode."""
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "bench"))
+    from policy import infer_fn, make_batch, timed, train_step_fn
+
+    from maeact.modules import build_policy
+
+    rows = {}
+    print("| row | mode | train step (ms) | peak memory (GiB) | inference, batch 1 (ms) |")
+    print("| --- | --- | --- | --- | --- |")
+    for name in ("act_separate_transfer_cube", "mae_act_ukh"):
+        recipe: RecipeConfig = load_recipe(name)
+        for mode, amp, compiled in modes:
+            torch.manual_seed(0)
+            policy = build_policy(recipe.model).to(device).train()
+            policy = policy.to(memory_format=torch.channels_last)
+            if compiled:
+                for module in policy.modules():
+                    if hasattr(module, "module") and isinstance(module.module, torch.nn.Module):
+                        module.module.compile()
+            cuda = device.startswith("cuda")
+            if cuda:
+                torch.cuda.reset_peak_memory_stats()
+            batch = make_batch(recipe.model, 8, image_hw, True, device, channels_last=True)
+            step = timed(train_step_fn(policy, batch, amp=amp), steps, 3, device)
+            peak = torch.cuda.max_memory_allocated() / 2**30 if cuda else float("nan")
+            policy.eval()
+            single = make_batch(recipe.model, 1, image_hw, False, device, channels_last=True)
+            infer = timed(infer_fn(policy, single, amp=amp), 30, 3, device)
+            rows[f"{name} {mode}"] = {"train_step_ms": 1e3 * step, "peak_gib": peak, "inference_ms": 1e3 * infer}
+            print(f"| {name} | {mode} | {1e3 * step:.1f} | {peak:.2f} | {1e3 * infer:.2f} |", flush=True)
+    out.mkdir(parents=True, exist_ok=True)
+    name = torch.cuda.get_device_name(0) if device.startswith("cuda") else device
+    report = {"device": name, "image_hw": list(image_hw), "rows": rows}
+    (out / "speed.json").write_text(json.dumps(report, indent=2) + "\n")
+    return rows
 
 
 def main() -> None:
@@ -28,9 +75,14 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=300)
     parser.add_argument("--out", type=Path, default=Path("results/gpu-check"))
     parser.add_argument("--workers", type=int, default=8)
+    parser.add_argument("--speed-steps", type=int, default=20, help="timed training steps per speed-table cell")
+    parser.add_argument("--speed-only", action="store_true", help="the speed table only")
     args = parser.parse_args()
     if not torch.cuda.is_available():
         raise SystemExit("error: no CUDA device; run this on a GPU machine")
+    speed_table("cuda", args.speed_steps, args.out)
+    if args.speed_only:
+        return
     data = args.out / "data"
     for task in ("transfer_cube", "insertion"):
         collect(task, 3, data / f"sim_{task}_scripted", workers=args.workers, shadows=False)
