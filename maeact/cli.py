@@ -220,7 +220,7 @@ def _add_eval(sub) -> None:
 
 
 def _run_eval(args: argparse.Namespace) -> None:
-    from maeact.evaluation import EVAL_SEED_BASE, SELECTION_SEED_BASE, evaluate, results_table
+    from maeact.evaluation import EVAL_SEED_BASE, SELECTION_SEED_BASE, evaluate, report_markdown
 
     report = evaluate(
         args.ckpt,
@@ -236,7 +236,7 @@ def _run_eval(args: argparse.Namespace) -> None:
         seed_base=SELECTION_SEED_BASE if args.selection_seeds else EVAL_SEED_BASE,
         shard=args.shard,
     )
-    print(results_table([report]))
+    print(report_markdown(report))
     print(f"results: {report['out']}/eval.json")
     if "recording" in report:
         print(f"recording: {report['recording']}  (open it with `rerun {report['recording']}`)")
@@ -263,7 +263,7 @@ def _run_eval_merge(args: argparse.Namespace) -> None:
     import json
 
     from maeact.data.atomic import write_json
-    from maeact.evaluation import merge_reports, results_table
+    from maeact.evaluation import merge_reports, report_markdown
 
     reports = []
     for path in args.reports:
@@ -275,7 +275,7 @@ def _run_eval_merge(args: argparse.Namespace) -> None:
     merged = merge_reports(reports)
     args.out.mkdir(parents=True, exist_ok=True)
     write_json(args.out / "eval.json", merged)
-    table = results_table([merged])
+    table = report_markdown(merged)
     (args.out / "table.md").write_text(table + "\n")
     print(table)
     print(f"results: {args.out}/eval.json ({merged['merged_from']} shards, {len(merged['episodes'])} episodes)")

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 
+import matplotlib.image
 import pytest
 import torch
 
@@ -52,6 +53,46 @@ def test_eval_report_and_determinism_across_workers(untrained_ckpt, tmp_path):
     assert 0.0 <= cube["task_accuracy"]["mean"] <= 1.0
     table = (tmp_path / "w1" / "table.md").read_text()
     assert table.startswith("| Model | Peg Insertion w/ TE Success") and "| tiny |" in table
+
+
+def test_eval_reports_the_prototype_confusion_matrix(untrained_ckpt, tmp_path):
+    """true x believed task over control steps, per mode: rows sum to the steps run, the diagonal is the
+    prototype accuracy, table.md and the heat map show it."""
+    from viz.confusion import plot_confusion
+
+    episodes, seeds, steps = 2, 2, 10
+    report = evaluate(untrained_ckpt, episodes=episodes, seeds=seeds, max_steps=steps, out=tmp_path, progress=False)
+    conf = json.loads((tmp_path / "eval.json").read_text())["confusion"]
+    assert conf["unit"] == "control steps" and conf["believed"] == ["transfer_cube", "insertion"]
+    for mode in ("te", "no_te"):
+        cells = conf[mode]
+        assert cells["true"] == ["transfer_cube", "insertion"]
+        for i, task in enumerate(cells["true"]):
+            assert sum(cells["steps"][i]) == episodes * seeds * steps  # the belief is counted at every step
+            assert sum(cells["share"][i]) == pytest.approx(1.0)
+            accuracy = report["summary"][task][mode]["task_accuracy"]["mean"]  # equal-length episodes: pooled
+            assert cells["share"][i][conf["believed"].index(task)] == pytest.approx(accuracy)
+            eps = [e for e in report["episodes"] if e["task"] == task and e["temporal_ensemble"] == (mode == "te")]
+            assert [sum(col) for col in zip(*(e["beliefs"] for e in eps), strict=True)] == cells["steps"][i]
+    table = (tmp_path / "table.md").read_text()
+    assert "Prototype confusion w/ TE" in table and "Prototype confusion w/o TE" in table
+    assert "| true / believed | Transfer Cube | Peg Insertion | steps |" in table
+    assert table.count(f" | {episodes * seeds * steps} |") == 4  # two rows per mode, each with its step count
+    image = matplotlib.image.imread(plot_confusion(report, tmp_path / "confusion.png", dpi=60))
+    assert image.shape[0] > 150 and image[..., :3].std() > 0.05
+
+
+def test_eval_without_a_prototype_has_no_confusion_matrix(tiny_dataset_root, tmp_path):
+    overrides = ["name=act", f"data.root={tiny_dataset_root}", f"data.cache_dir={tmp_path / 'c'}",
+                 "data.tasks=[transfer_cube,insertion]", "model.observation=state", *TINY_MODEL]  # fmt: skip
+    recipe = load_recipe(None, overrides)
+    ds = TaskDatasets.build(recipe.data, chunk_size=10, observation="state", progress=False)
+    ckpt = save_checkpoint(tmp_path / "act.pt", recipe=recipe, policy=build_policy(recipe.model),
+                           processor=ds.processor, step=0)  # fmt: skip
+    report = evaluate(ckpt, tasks=["insertion"], episodes=1, seeds=1, max_steps=4, temporal_ensemble="on",
+                      out=tmp_path / "eval", progress=False)  # fmt: skip
+    assert "confusion" not in report and report["episodes"][0]["beliefs"] is None
+    assert "Prototype confusion" not in (tmp_path / "eval" / "table.md").read_text()
 
 
 def test_eval_records_rollouts(untrained_ckpt, tmp_path):
@@ -109,6 +150,8 @@ def test_shards_merged_equal_one_run(untrained_ckpt, tmp_path, capsys):
     merged = json.loads((tmp_path / "m" / "eval.json").read_text())
     assert merged["episodes"] == whole["episodes"]  # same episodes, same order, same trajectory digests
     assert merged["summary"] == whole["summary"]
+    assert merged["confusion"] == whole["confusion"]  # recomputed from the shards' episodes
+    assert sum(map(sum, merged["confusion"]["te"]["steps"])) == 2 * 3 * 2 * 8  # tasks x episodes x seeds x steps
     assert (tmp_path / "m" / "table.md").read_text() == (tmp_path / "whole" / "table.md").read_text()
     assert main(["eval-merge", str(tmp_path / "shard0"), "--out", str(tmp_path / "bad")]) == 2
     assert "need every shard of 3 exactly once" in capsys.readouterr().err

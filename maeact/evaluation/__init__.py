@@ -2,7 +2,15 @@
 and the protocol driver (`maeact eval`)."""
 
 from maeact.evaluation.driver import evaluate, record_episode
-from maeact.evaluation.report import checkpoint_hash, merge_reports, results_table, summarize
+from maeact.evaluation.report import (
+    checkpoint_hash,
+    confusion,
+    confusion_table,
+    merge_reports,
+    report_markdown,
+    results_table,
+    summarize,
+)
 from maeact.evaluation.rollout import (
     EVAL_SEED_BASE,
     SEED_STRIDE,
@@ -22,10 +30,13 @@ __all__ = [
     "EpisodeResult",
     "RolloutWorker",
     "checkpoint_hash",
+    "confusion",
+    "confusion_table",
     "eval_seeds",
     "evaluate",
     "merge_reports",
     "record_episode",
+    "report_markdown",
     "results_table",
     "run_episode",
     "summarize",

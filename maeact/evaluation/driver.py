@@ -17,7 +17,7 @@ from tqdm.auto import tqdm
 
 from maeact.data.atomic import write_json
 from maeact.envs.tasks import get_task
-from maeact.evaluation.report import build_report, results_table
+from maeact.evaluation.report import build_report, report_markdown
 from maeact.evaluation.rollout import (
     EVAL_SEED_BASE,
     SEED_STRIDE,
@@ -47,6 +47,9 @@ def evaluate(
     shard: tuple[int, int] | None = None,
 ) -> dict:
     """Evaluate a checkpoint; writes ``eval.json`` and ``table.md`` (and ``rollouts.rrd`` with ``record``).
+
+    For a policy with a task prototype, ``eval.json`` also holds its confusion matrix (``confusion``: true task x
+    believed task, counted over control steps, per mode) and ``table.md`` shows it below the results table.
 
     ``shard=(i, n)`` runs only every n-th episode job starting at the i-th (0-based), a deterministic slice of
     the same protocol: `maeact.evaluation.merge_reports` of all n shards equals the unsharded run.
@@ -98,7 +101,7 @@ def evaluate(
     if recorded:
         report["recording"] = str(_record(recorded, out / "rollouts.rrd", list(recipe.data.tasks)))
     write_json(out / "eval.json", report)
-    (out / "table.md").write_text(results_table([report]) + "\n")
+    (out / "table.md").write_text(report_markdown(report) + "\n")
     report["out"] = str(out)
     return report
 

@@ -58,10 +58,34 @@ def summaries(results: list[EpisodeResult], tasks: Sequence[str], modes: Sequenc
     }  # fmt: skip
 
 
+def confusion(
+    results: list[EpisodeResult], tasks: Sequence[str], believed: Sequence[str], modes: Sequence[bool]
+) -> dict | None:
+    """The prototype's confusion matrix per mode: rows the evaluated (true) ``tasks``, columns the policy's own
+    tasks (``believed``, its prototype's outputs), counted over control steps, the unit of the per-task
+    prototype accuracy (each step counts the belief the action was chosen under, summed over every episode and
+    seed of the mode). ``share`` divides each row by its steps, so a trained task's diagonal cell is its
+    prototype accuracy pooled over steps. None for a policy without a prototype."""
+    if not any(r.beliefs is not None for r in results):
+        return None
+    out: dict = {"unit": "control steps", "believed": list(believed)}
+    for te in modes:
+        steps = [[0] * len(believed) for _ in tasks]
+        for r in results:
+            if r.temporal_ensemble == te and r.beliefs is not None and r.task in tasks:
+                row = steps[list(tasks).index(r.task)]
+                for j, n in enumerate(r.beliefs):
+                    row[j] += n
+        share = [[n / sum(row) if sum(row) else None for n in row] for row in steps]
+        out[MODES[te]] = {"true": list(tasks), "steps": steps, "share": share}
+    return out
+
+
 def build_report(ckpt, payload: dict, recipe, tasks, modes, seeds, episodes, results, max_steps) -> dict:
     """The eval.json document of one evaluation."""
     from maeact.config import to_dict
 
+    matrix = confusion(results, tasks, recipe.data.tasks, modes)
     return {
         "checkpoint": str(ckpt),
         "checkpoint_sha256": checkpoint_hash(ckpt),
@@ -76,6 +100,7 @@ def build_report(ckpt, payload: dict, recipe, tasks, modes, seeds, episodes, res
         },
         "recipe": to_dict(recipe),
         "summary": summaries(results, tasks, modes, seeds),
+        **({"confusion": matrix} if matrix is not None else {}),
         "episodes": [episode_record(r) for r in results],
     }
 
@@ -105,12 +130,16 @@ def merge_reports(reports: Sequence[dict]) -> dict:
     keys = [(r.task, r.temporal_ensemble, r.seed, r.episode) for r in results]
     if len(set(keys)) != len(keys):
         raise ValueError("the shards hold the same episode twice")
-    tasks = list(dict.fromkeys(r.task for r in results))
+    # The evaluation's task order (every shard's summary lists every task), not the order shards hold them in.
+    tasks = list(dict.fromkeys([*first["summary"], *(r.task for r in results)]))
     modes = sorted({r.temporal_ensemble for r in results}, reverse=True)
     order = {key: i for i, key in enumerate((t, te) for t in tasks for te in modes)}
     results.sort(key=lambda r: (order[(r.task, r.temporal_ensemble)], r.seed, r.episode))
-    merged = {k: v for k, v in first.items() if k not in ("shard", "out", "recording")}
+    merged = {k: v for k, v in first.items() if k not in ("shard", "out", "recording", "confusion", "episodes")}
     merged["summary"] = summaries(results, tasks, modes, first["protocol"]["seeds"])
+    matrix = confusion(results, tasks, first["recipe"]["data"]["tasks"], modes)
+    if matrix is not None:
+        merged["confusion"] = matrix
     merged["episodes"] = [episode_record(r) for r in results]
     merged["merged_from"] = count
     return merged
@@ -129,7 +158,7 @@ def results_table(reports: list[dict], tasks: Sequence[str] | None = None) -> st
     """
     if tasks is None:
         present = {t for rep in reports for t in rep["summary"]}
-        tasks = [t for t in TASKS if t in present or not present]  # registry order (the paper's: insertion first)
+        tasks = [t for t in TASKS if t in present or not present]  # the registry's order
     columns = [(t, mode, m) for t in tasks for mode in ("w/ TE", "w/o TE") for m in ("Success", "Reward")]
     head = "| Model | " + " | ".join(f"{get_task(t).label or t} {mode} {m}" for t, mode, m in columns)
     lines = [head + " |", "|" + " --- |" * (1 + 4 * len(tasks))]
@@ -141,3 +170,47 @@ def results_table(reports: list[dict], tasks: Sequence[str] | None = None) -> st
                 cells += [_cell(stat, "success"), _cell(stat, "return", digits=1)]
         lines.append(f"| {rep['name']} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
+
+
+def _label(task: str) -> str:
+    try:
+        return get_task(task).label or task
+    except ValueError:  # a task this installation does not register (an eval.json from elsewhere)
+        return task
+
+
+def confusion_table(report: dict) -> str:
+    """The prototype's confusion matrix of one report in Markdown, one table per mode (empty without one).
+
+    Rows are the true tasks, columns the tasks the prototype believed, cells the share of the row's control
+    steps (the diagonal, bold, is the prototype accuracy pooled over steps)."""
+    matrix = report.get("confusion")
+    if not matrix:
+        return ""
+    believed = matrix["believed"]
+    blocks = []
+    for mode, title in (("te", "w/ TE"), ("no_te", "w/o TE")):
+        cells = matrix.get(mode)
+        if not cells:
+            continue
+        lines = [
+            f"Prototype confusion {title}: rows the true task, columns the believed task (argmax psi), share of "
+            f"the row's {matrix.get('unit', 'control steps')}",
+            "",
+            "| true / believed | " + " | ".join(_label(t) for t in believed) + " | steps |",
+            "|" + " --- |" * (len(believed) + 2),
+        ]
+        for task, shares, steps in zip(cells["true"], cells["share"], cells["steps"], strict=True):
+            row = []
+            for j, v in enumerate(shares):
+                text = "-" if v is None else f"{v:.2f}"
+                row.append(f"**{text}**" if j < len(believed) and believed[j] == task else text)
+            lines.append(f"| {_label(task)} | " + " | ".join(row) + f" | {sum(steps)} |")
+        blocks.append("\n".join(lines))
+    return "\n\n".join(blocks)
+
+
+def report_markdown(report: dict) -> str:
+    """An evaluation's table.md: the paper's results table, then the prototype's confusion matrices."""
+    parts = [results_table([report]), confusion_table(report)]
+    return "\n\n".join(p for p in parts if p)

@@ -54,9 +54,13 @@ class EpisodeResult:
     max_reward: int
     episode_return: float
     task_accuracy: float | None
+    """Share of the episode's control steps at which the prototype's belief (argmax psi) was the true task."""
     steps: int
     digest: str
     """sha1 of the episode's qpos trajectory: equal digests = identical rollouts (reproducibility checks)."""
+    beliefs: list[int] | None = None
+    """Control steps at which the prototype believed each of the policy's tasks (``recipe.data.tasks`` order):
+    the episode's row of the confusion matrix (None without a prototype, or in an eval.json that predates it)."""
     frames: dict | None = field(default=None, repr=False)
 
     @property
@@ -115,7 +119,8 @@ class RolloutWorker:
         td = env.reset(TensorDict({INIT_ENV_STATE_KEY: torch.as_tensor(start)}, []))
         tasks = list(recipe.data.tasks)
         true_task = tasks.index(job.task) if job.task in tasks else -1
-        rewards, correct, queried = [], 0, 0
+        rewards: list[float] = []
+        beliefs = [0] * len(tasks)  # per step, the task the prototype believes (accuracy = the true task's share)
         digest = hashlib.sha1()
         frames: dict | None = None
         if job.record:
@@ -124,8 +129,7 @@ class RolloutWorker:
             action = deployed.act(td, first=t == 0)
             probs = deployed.task_probs()
             if probs is not None:
-                queried += 1
-                correct += int(int(probs.argmax()) == true_task)
+                beliefs[int(probs.argmax())] += 1
             td["action"] = action
             td = env.step(td)
             reward = float(td["next", "reward"].item())
@@ -142,6 +146,7 @@ class RolloutWorker:
                 frames["chunk"].append(None if chunk is None else chunk.numpy())
                 frames["probs"].append(None if probs is None else probs.numpy())
             td = td["next"]
+        queried = sum(beliefs)
         return EpisodeResult(
             job.task,
             job.seed,
@@ -149,9 +154,10 @@ class RolloutWorker:
             job.temporal_ensemble,
             int(max(rewards)),
             float(sum(rewards)),
-            correct / queried if queried else None,
+            (beliefs[true_task] if true_task >= 0 else 0) / queried if queried else None,
             len(rewards),
             digest.hexdigest(),
+            beliefs if queried else None,
             frames,
         )
 
