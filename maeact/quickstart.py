@@ -4,7 +4,8 @@
    render settings recorded for the evaluation's recording are 120x160, no shadows);
 2. train the ``quickstart`` recipe (state-only MAE-ACT U+K+H, a few minutes on 2 cores);
 3. evaluate ``last.pt`` (the EMA policy) with temporal ensemble on every task, print the table, and record one
-   successful transfer-cube episode (re-run deterministically from its seed) for the Rerun viewer.
+   successful episode of the recipe's first task (transfer cube: the quickstart's promise is a policy that works
+   on it), re-run deterministically from its seed, for the Rerun viewer.
 
 ``--smoke`` is the same pipeline at test size (tiny model, a few steps and short episodes) for the test suite.
 """
@@ -14,8 +15,6 @@ from __future__ import annotations
 from pathlib import Path
 
 QUICKSTART_RECIPE = "quickstart"
-SHOWCASE_TASK = "transfer_cube"
-"""The task whose successful episode is recorded (the quickstart's promise: a policy that works on it)."""
 SMOKE = [
     *("model.hidden_dim=32", "model.ff_dim=64", "model.enc_layers=1", "model.cvae_layers=1", "model.chunk_size=10"),
     *("train.steps=6", "train.val_every=3", "train.ckpt_every=3", "train.warmup_steps=2"),
@@ -35,7 +34,8 @@ def quickstart(
     """Collect -> train -> evaluate -> record; prints where everything is and returns the eval report."""
     from maeact.config import load_recipe
     from maeact.data.collect import collect
-    from maeact.evaluation import evaluate, record_episode, results_table
+    from maeact.envs.tasks import get_task
+    from maeact.evaluation import evaluate, record_episode, report_markdown
     from maeact.training import train
 
     out = Path(out)
@@ -60,13 +60,15 @@ def quickstart(
     print(f"[3/4] evaluating {run / 'last.pt'}: {eval_episodes} episodes per task with temporal ensemble")
     report = evaluate(run / "last.pt", episodes=eval_episodes, seeds=1, temporal_ensemble="on", workers=workers,
                       out=out / "eval", max_steps=max_steps)  # fmt: skip
-    print(results_table([report]))
+    print(report_markdown(report))
     print(f"results: {report['out']}/eval.json")
-    episodes_run = [e for e in report["episodes"] if e["task"] == SHOWCASE_TASK]
-    chosen = next((e for e in episodes_run if e["max_reward"] >= 4), episodes_run[0])
-    what = "a successful" if chosen["max_reward"] >= 4 else "the first (none succeeded)"
+    showcase = get_task(recipe.data.tasks[0])  # the recorded task: the recipe's first
+    episodes_run = [e for e in report["episodes"] if e["task"] == showcase.name]
+    chosen = next((e for e in episodes_run if e["max_reward"] >= showcase.max_reward), episodes_run[0])
+    what = "a successful" if chosen["max_reward"] >= showcase.max_reward else "the first (none succeeded)"
     path = record_episode(run / "last.pt", chosen, out / "eval" / "rollouts.rrd", max_steps=max_steps)
-    print(f"[4/4] recorded {what} transfer-cube episode (seed {chosen['seed'] + chosen['episode']}): {path}")
+    label = showcase.label or showcase.name
+    print(f"[4/4] recorded {what} {label} episode (seed {chosen['seed'] + chosen['episode']}): {path}")
     print(f"  open it with `rerun {path}`")
     report["recording"] = str(path)
     return report

@@ -8,7 +8,7 @@
 # Time per row = steps x step time. Steps: 2000 ACT epochs with 40 training episodes per task and batch 8 per
 # task = 10,000 optimiser steps for every row (separate and unified alike; maeact.training.total_steps). Step
 # time: measure it first on the GPU with `python bench/train.py` (the reference case; on this project's 2-core
-# CPU it is 7.6-20 s, i.e. 1-2 days a row, which is why this is GPU work). Evaluation: 2 tasks x 2 modes x
+# CPU it is 7.6-20 s, i.e. 1-2 days a row, which is why this is GPU work). Evaluation: tasks x 2 modes x
 # EPISODES x SEEDS episodes of 400 steps, dominated by rendering (~25 ms a 480x640 frame in software GL here;
 # `python bench/eval.py` prints episodes/min) and spread over WORKERS processes.
 # Every step is resumable: collect skips finished episodes, train continues from last.pt (resume=true).
@@ -24,7 +24,10 @@ ROWS=("$@")
   ae_act_u ae_act_uk ae_act_uh ae_act_ukh mae_act_u mae_act_uk mae_act_uh mae_act_ukh)
 
 make setup
-for task in transfer_cube insertion; do  # the reference data: 480x640 top camera, shadows on
+# The tasks the rows train on (their recipes' data.tasks): the reference data, 480x640 top camera, shadows on.
+TASKS=$($BIN/python -c 'import sys; from maeact.config import load_recipe as r
+print(*dict.fromkeys(t for row in sys.argv[1:] for t in r(row).data.tasks))' "${ROWS[@]}")
+for task in $TASKS; do
   $BIN/maeact collect --task "$task" --episodes 50 --out "$DATA/sim_${task}_scripted" --workers "$WORKERS"
 done
 

@@ -64,8 +64,9 @@ def test_row_key_matches_every_recipe():
         f"mini/{p.stem}" for p in (ROOT / "recipes" / "mini").glob("*.yaml")
     ]
     for name in stems:
+        stem = name.rsplit("/", 1)[-1].removesuffix("_six")  # the six-task recipes are their row on six tasks
         assert viz.row_key(name) is not None, name
-        assert viz.row_key(name) == name.rsplit("/", 1)[-1] or viz.row_key(name) == "act_separate", name
+        assert viz.row_key(name) == stem or viz.row_key(name) == "act_separate", name
 
 
 def test_every_recipe_declares_its_paper_row():
@@ -171,7 +172,7 @@ def test_load_errors(tmp_path):
     with pytest.raises(viz.EvalFileError, match=r"other\.json is not a maeact eval\.json"):
         viz.load_report(tmp_path / "other.json")
     (tmp_path / "stack.json").write_text(json.dumps({"name": "x", "summary": {"stack": {}}}))
-    with pytest.raises(viz.EvalFileError, match=r"no results for insertion or transfer_cube \(tasks found: stack\)"):
+    with pytest.raises(viz.EvalFileError, match=r"no results for a registered task \(tasks found: stack\)"):
         viz.load_report(tmp_path / "stack.json")
     broken = _report("x", ["insertion"])
     broken["summary"]["insertion"]["te"]["success"] = 0.5
@@ -205,3 +206,27 @@ def test_row_key_accepts_a_checkpoint_label():
 
     assert row_key("mini/mae_act_u@last") == "mae_act_u"
     assert row_key("mini/mae_act_ukh@last") == "mae_act_ukh"
+
+
+def test_six_task_reports_get_a_column_per_task(tmp_path):
+    """Tasks beyond the paper's: a column (and a bar colour) each, registry order and labels; the paper's rows
+    read '-' there; a separate row merges one run per task, mirror tasks included."""
+    from maeact.envs.tasks import TASKS
+
+    six = list(TASKS)
+    reports = [_report("mini/mae_act_ukh_six", six, 0.4, 200.0)]
+    reports += [_report(f"mini/act_separate_{t}_six", [t], 0.7, 300.0) for t in reversed(six)]
+    assert viz.report_tasks(reports) == six and viz.report_tasks(reports[:1], "none") == six
+    lines = viz.results_markdown(reports, paper="matched").splitlines()
+    assert lines[0].count("w/ TE Success") == 6 and "| Cube to Bin w/o TE Reward |" in lines[0]
+    assert lines[0].index("Peg Insertion w/") < lines[0].index("Transfer Cube (mirror) w/")
+    rows = {line.split(" | ")[0].removeprefix("| "): line for line in lines if line.startswith("| ")}
+    assert rows["paper: MAE-ACT (U+K+H)"].endswith("| - | - | - | - |")  # no paper number for cube_to_bin
+    merged = next(label for label in rows if label.startswith("ours: mini/act_separate_"))
+    assert rows[merged].count("0.70±0.05") == 6  # one run per task, each in its own column
+    assert rows[merged].count("|") == 2 + 4 * 6
+    out = viz.plot_success(reports, tmp_path / "six.png", paper="matched", dpi=50)
+    assert matplotlib.image.imread(out)[..., :3].std() > 0.05
+    # without its recipe, a separate report's task comes from its name: the longest registered name in it
+    bare = {"name": "mini/act_separate_transfer_cube_mirror_six", "summary": {}}
+    assert viz._trained_tasks(bare) == ["transfer_cube_mirror"]

@@ -42,3 +42,41 @@ def test_study_rows_merge_the_separate_halves_and_average_over_seeds(tmp_path):
     for name in ("curves.png", "success.png"):
         assert matplotlib.image.imread(tmp_path / "fig" / name).shape[0] > 100
     assert "stage 4" in (tmp_path / "fig" / "study.md").read_text()
+
+
+def test_six_task_study_merges_one_run_per_task_and_draws_a_panel_per_task(tmp_path):
+    from maeact.envs.tasks import TASKS
+
+    six = list(TASKS)
+    for seed in (0, 1):
+        for task in six:  # the recipe says which task a separate run was trained on (mirror names hold others)
+            _run(tmp_path, f"act_separate_{task}_six", seed, {task: 0.8}, {task: [0.5, 0.8]})
+            report = tmp_path / f"act_separate_{task}_six" / f"seed{seed}" / "eval.json"
+            data = json.loads(report.read_text())
+            report.write_text(json.dumps({**data, "recipe": {"data": {"tasks": [task]}}}))
+        _run(tmp_path, "mae_act_ukh_six", seed, dict.fromkeys(six, 0.3), {t: [0.1, 0.3] for t in six})
+        report = tmp_path / "mae_act_ukh_six" / f"seed{seed}" / "eval.json"
+        data = json.loads(report.read_text())
+        hit = 0.5 + 0.25 * seed  # seed 0 believes the true task half the time, seed 1 three quarters
+        for modes in data["summary"].values():
+            modes["te"]["task_accuracy"] = {"mean": hit, "std": 0.0, "per_seed": [hit]}
+        share = [[hit if j == i else (1 - hit if j == (i + 1) % 6 else 0.0) for j in range(6)] for i in range(6)]
+        data["confusion"] = {"unit": "control steps", "believed": six, "te": {"true": six, "share": share}}
+        report.write_text(json.dumps(data))
+    rows = study.load_study(tmp_path)
+    assert sorted(rows) == ["act_separate_six", "mae_act_ukh_six"]
+    assert sorted(rows["act_separate_six"].runs) == sorted(six)
+    assert all(len(runs) == 2 for runs in rows["act_separate_six"].runs.values())
+    table = study.study_table(rows, six)
+    assert table.splitlines()[0].count("w/ TE") == 6 and "Transfer Cube (mirror) w/o TE" in table
+    assert table.count("**0.80 ± 0.00**") == 6 and table.count("**0.30 ± 0.00**") == 6
+    assert study.stage_table(rows, six).splitlines()[0].count("stage") == 4 * 6
+    study.main([str(tmp_path), "--out", str(tmp_path / "fig")])
+    curves = matplotlib.image.imread(tmp_path / "fig" / "curves.png")
+    assert curves.shape[0] == 2 * 4 * 120 and curves.shape[1] == 3 * 6 * 120  # 2 lines of 3 panels, 120 dpi
+    text = (tmp_path / "fig" / "study.md").read_text()
+    assert "Cube to Bin" in text and "## Prototype accuracy" in text
+    accuracy = next(line for line in text.splitlines() if line.startswith("| mae_act_ukh_six | 0.62"))
+    assert accuracy.count("0.62 ± 0.12") == 6 and accuracy.count("| - ") == 6  # TE only in these reports
+    assert "mean over 2 training seed(s)" in text
+    assert "| Cube to Bin | 0.38 | 0.00 | 0.00 | 0.00 | 0.00 | **0.62** |" in text  # row i: (i + 1) % 6 confused

@@ -7,7 +7,7 @@ separation scores, both in the full latent space, not the projection:
 
 - symKL: the symmetric KL between the tasks' moment-matched Gaussians (each task's mixture of its samples'
   posteriors), the quantity the K term maximises (``maeact.losses.latent``), unsaturated, in nats;
-- probe: held-out accuracy of a linear (logistic) probe mu -> task (0.5 = chance for two tasks).
+- probe: held-out accuracy of a linear (logistic) probe mu -> task (1/N = chance for N tasks).
 
     python viz/latent.py --ckpt runs/mini/mae_act_ukh/best.pt --split val --batches 8 --out results/latent.png
 
@@ -30,8 +30,12 @@ from matplotlib.patches import Ellipse
 
 import maeact  # noqa: F401  (before tensordict: see maeact/__init__.py)
 
+try:  # imported as the package viz (tests) or run as a script (viz/ on sys.path)
+    from viz.task_style import task_color, task_label
+except ImportError:  # pragma: no cover - the script case
+    from task_style import task_color, task_label  # type: ignore[no-redef]
+
 MU, LOGVAR = ("latent", "mu"), ("latent", "logvar")
-TASK_COLORS = {"insertion": "tab:blue", "transfer_cube": "tab:orange"}
 
 
 @dataclass
@@ -244,8 +248,9 @@ def plot_latents(
         mask = (result.task_id == i).numpy()
         if not mask.any():
             continue
-        color = TASK_COLORS.get(task, f"C{i + 2}")
-        ax.scatter(pts[mask, 0], pts[mask, 1], s=9, alpha=0.55, color=color, label=f"{task} ({int(mask.sum())})")
+        color = task_color(task)
+        label = f"{task_label(task)} ({int(mask.sum())})"
+        ax.scatter(pts[mask, 0], pts[mask, 1], s=9, alpha=0.55, color=color, label=label)
         ax.scatter(*pts[mask].mean(0), marker="X", s=120, color=color, edgecolor="black", linewidth=0.8)
         ellipse = _ellipse(pts[mask], color)
         if ellipse is not None:

@@ -2,8 +2,10 @@
 
 Each input is an ``eval.json`` written by ``maeact eval`` (or a folder holding one, e.g. ``runs/x/eval``). A
 report is matched to its paper row by recipe name: ``mini/mae_act_ukh``, ``mini_mae_act_ukh`` and
-``mae_act_ukh_images`` are all the row ``mae_act_ukh``. The two separate ACT runs (``act_separate_insertion`` +
-``act_separate_transfer_cube``, same prefix and suffix) are merged into one "ACT (Separate)" row, as in the paper.
+``mae_act_ukh_images`` are all the row ``mae_act_ukh``. Separate ACT runs of one variant (``act_separate_<task>``
+with the same prefix and suffix, one per task) are merged into one "ACT (Separate)" row, as in the paper.
+Columns are the paper's tasks and then every other task the reports hold, in the task registry's order, so a
+six-task report shows six tasks (the paper's rows read "-" where the paper has no number).
 
     python viz/results.py runs/*/eval/eval.json --out results/fig       # writes results.md and success.png
     python viz/results.py runs/mini/*/eval --paper matched --out results/fig
@@ -22,14 +24,16 @@ from typing import Any
 from matplotlib.figure import Figure
 from matplotlib.patches import Patch
 
+from maeact.envs.tasks import TASKS as REGISTRY
+
 try:  # imported as the package viz (tests, `python -m viz.results`) or run as a script (viz/ on sys.path)
     from viz.paper import MODES, PAPER, PAPER_EPISODES, PAPER_ROWS, PAPER_SEEDS, TABLE1, TASKS
+    from viz.task_style import registry_order, task_color, task_label
 except ImportError:  # pragma: no cover - the script case
     from paper import MODES, PAPER, PAPER_EPISODES, PAPER_ROWS, PAPER_SEEDS, TABLE1, TASKS  # type: ignore[no-redef]
+    from task_style import registry_order, task_color, task_label  # type: ignore[no-redef]
 
-TASK_LABELS = {"insertion": "Peg Insertion", "transfer_cube": "Transfer Cube"}
 MODE_LABELS = {"te": "w/ temporal ensemble", "no_te": "w/o temporal ensemble"}
-TASK_COLORS = {"insertion": "tab:blue", "transfer_cube": "tab:orange"}
 PAPER_CHOICES = ("all", "table1", "matched", "none")
 """Which paper rows to show: Table 3 (all), Table 1's three, only those we have a run of, or none."""
 
@@ -72,9 +76,9 @@ def load_report(path: str | Path) -> dict[str, Any]:
         raise EvalFileError(f"{path} is not valid JSON ({e}); rerun `maeact eval` to rewrite it") from None
     if not isinstance(report, dict) or not isinstance(report.get("summary"), dict) or "name" not in report:
         raise EvalFileError(f"{path} is not a maeact eval.json (no 'name' and 'summary'); pass the eval.json files")
-    if not any(isinstance(report["summary"].get(t), dict) for t in TASKS):
+    if not any(isinstance(report["summary"].get(t), dict) for t in REGISTRY):
         found = ", ".join(map(str, report["summary"])) or "none"
-        raise EvalFileError(f"{path} has no results for {' or '.join(TASKS)} (tasks found: {found})")
+        raise EvalFileError(f"{path} has no results for a registered task (tasks found: {found})")
     for task, modes in report["summary"].items():
         for mode, stat in (modes or {}).items():
             for metric in ("success", "return"):
@@ -106,11 +110,21 @@ def report_row(report: Mapping[str, Any]) -> str | None:
 
 
 def _trained_tasks(report: Mapping[str, Any]) -> list[str]:
-    """The tasks a separate policy was trained on: its recipe's, else the task named in its recipe name."""
+    """The tasks a separate policy was trained on: its recipe's, else the task named in its recipe name (the
+    longest registered name it holds: ``..._transfer_cube_mirror`` is transfer_cube_mirror, not transfer_cube)."""
     tasks = (report.get("recipe") or {}).get("data", {}).get("tasks")
     if tasks:
-        return [t for t in tasks if t in TASKS]
-    return [t for t in TASKS if f"_{t}" in str(report["name"]).rsplit("/", 1)[-1]]
+        return [t for t in tasks if t in REGISTRY]
+    base = str(report["name"]).rsplit("/", 1)[-1] + "_"
+    named = [t for t in REGISTRY if f"_{t}_" in base]
+    return [max(named, key=len)] if named else []
+
+
+def report_tasks(reports: Iterable[Mapping[str, Any]], paper: str = "all") -> list[str]:
+    """The table's and chart's tasks: the paper's (unless ``paper="none"``) and every registered task a report
+    holds results for, in the registry's order."""
+    present = [t for rep in reports for t, v in rep["summary"].items() if isinstance(v, dict) and t in REGISTRY]
+    return registry_order([*(TASKS if paper != "none" else ()), *present])
 
 
 def _protocol(report: Mapping[str, Any]) -> str:
@@ -135,10 +149,10 @@ def our_rows(reports: Iterable[Mapping[str, Any]]) -> list[Row]:
     for rep in reports:
         name, key, source = str(rep["name"]), report_row(rep), str(rep.get("source", rep["name"]))
         if key != "act_separate":
-            summary = {t: dict(rep["summary"][t]) for t in TASKS if isinstance(rep["summary"].get(t), dict)}
+            summary = {t: dict(rep["summary"][t]) for t in REGISTRY if isinstance(rep["summary"].get(t), dict)}
             rows.append(Row(f"ours: {name}", key, summary, True, [source], _protocol(rep), [name], name))
             continue
-        tasks = _trained_tasks(rep) or [t for t in TASKS if t in rep["summary"]]
+        tasks = _trained_tasks(rep) or [t for t in REGISTRY if t in rep["summary"]]
         variant = name
         for t in tasks:
             variant = variant.replace(f"_{t}", "")
@@ -195,11 +209,12 @@ def results_markdown(reports: Sequence[Mapping[str, Any]], paper: str = "all") -
     """Table 1/3 in Markdown (the layout of ``maeact.evaluation.results_table``), paper and ours, with notes."""
     from maeact.evaluation import results_table
 
-    lines = results_table([]).splitlines()[:2]  # the same header as every eval's table.md
+    tasks = report_tasks(reports, paper)
+    lines = results_table([], tasks).splitlines()[:2]  # the same header as every eval's table.md
     rows = table_rows(reports, paper)
     for row in rows:
         cells = []
-        for t in TASKS:
+        for t in tasks:
             for mode in MODES:
                 stat = row.summary.get(t, {}).get(mode)
                 cells += [_cell(stat, "success"), _cell(stat, "return")]
@@ -244,21 +259,22 @@ def plot_success(
     if not rows:
         raise ValueError("nothing to plot: no reports given and paper='none'")
     groups = _groups(rows)
-    per_group = [len(members) * len(TASKS) for _, members in groups]
+    tasks = report_tasks(reports, paper)
+    per_group = [len(members) * len(tasks) for _, members in groups]
     width = 0.8 / max(per_group)
     fig = Figure(figsize=(max(6.0, 1.25 * len(groups) + 1.5), 8.0), dpi=dpi)
     axes = fig.subplots(len(MODES), 1, sharex=True)
     top = 0.0
     for ax, mode in zip(axes, MODES, strict=True):
         for g, (_, members) in enumerate(groups):
-            n = len(members) * len(TASKS)
-            for i, (t, row) in enumerate((t, r) for t in TASKS for r in members):
+            n = len(members) * len(tasks)
+            for i, (t, row) in enumerate((t, r) for t in tasks for r in members):
                 cell = row.summary.get(t, {}).get(mode, {}).get(metric)
                 if not cell or cell.get("mean") is None:
                     continue
                 x = g + (i - (n - 1) / 2) * width
                 mean, std = float(cell["mean"]), float(cell["std"])
-                style = {"color": TASK_COLORS[t], "edgecolor": "black", "linewidth": 0.5}
+                style = {"color": task_color(t), "edgecolor": "black", "linewidth": 0.5}
                 if not row.ours:
                     style.update(alpha=0.45, hatch="//")
                 top = max(top, mean + std)
@@ -273,7 +289,7 @@ def plot_success(
         ours = [f"ours: {m.short or m.label}" for m in members if m.ours and m.key is not None]
         labels.append("\n".join([title, *ours]))
     axes[-1].set_xticks(range(len(groups)), labels, rotation=35, ha="right", fontsize=7)
-    handles = [Patch(facecolor=TASK_COLORS[t], label=TASK_LABELS[t]) for t in TASKS]
+    handles = [Patch(facecolor=task_color(t), label=task_label(t)) for t in tasks]
     handles += [
         Patch(facecolor="white", edgecolor="black", hatch="//", label="paper (Table 3)"),
         Patch(facecolor="grey", edgecolor="black", label="ours"),
@@ -282,8 +298,10 @@ def plot_success(
         ax.set_ylim(0.0, 1.15 if metric == "success" else 1.15 * top or 1.0)
     what = "success rate" if metric == "success" else "reward"
     fig.suptitle(f"{what}: ours (solid) vs the paper (hatched, Table 3); mean ± std over seeds", fontsize=11)
-    fig.legend(handles=handles, loc="upper center", ncol=4, fontsize=8, bbox_to_anchor=(0.5, 0.965))
-    fig.tight_layout(rect=(0.0, 0.0, 1.0, 0.93))
+    ncol = min(len(handles), max(4, int(fig.get_figwidth() / 1.7)))  # one line where the figure is wide enough
+    fig.legend(handles=handles, loc="upper center", ncol=ncol, fontsize=8, bbox_to_anchor=(0.5, 0.965))
+    legend_lines = math.ceil(len(handles) / ncol)
+    fig.tight_layout(rect=(0.0, 0.0, 1.0, 0.93 - 0.025 * (legend_lines - 1)))
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=dpi)

@@ -2,8 +2,9 @@
 
 Input: a study folder holding ``<row>/seed<k>/`` per training run, each with the ``eval.json`` of its selected
 checkpoint (``maeact eval``) and ``metrics/`` (the run's CSV curves, incl. the selection rollouts
-``eval/success_<task>.csv``). Rows named ``act_separate_<task>[_suffix]`` are one task's half of the separate
-baseline and are merged into one ``act_separate[_suffix]`` row, as in the paper.
+``eval/success_<task>.csv``). A one-task run whose row is named after its task (``act_separate_<task>[_suffix]``)
+is that task's part of the separate baseline: the runs of every task are merged into one ``act_separate[_suffix]``
+row, as in the paper. Tasks come from the reports (any number, in the task registry's order, labelled by it).
 
 Outputs (into ``--out``): ``study.md`` (success and reward-stage shares per task and mode, mean ± std over
 training seeds, with each seed's value and episode count), ``curves.png`` (selection-rollout success vs step,
@@ -18,6 +19,7 @@ from __future__ import annotations
 import argparse
 import csv
 import json
+import math
 import re
 import statistics
 from dataclasses import dataclass, field
@@ -25,9 +27,16 @@ from pathlib import Path
 
 from matplotlib.figure import Figure
 
+from maeact.envs.tasks import TASKS
+
+try:  # imported as the package viz (tests) or run as a script (viz/ on sys.path)
+    from viz.task_style import registry_order, task_label
+except ImportError:  # pragma: no cover - the script case
+    from task_style import registry_order, task_label  # type: ignore[no-redef]
+
 MODES = {"te": "w/ TE", "no_te": "w/o TE"}
-TASK_LABELS = {"insertion": "Peg Insertion", "transfer_cube": "Transfer Cube"}
-SEPARATE = re.compile(r"^act_separate_(?P<task>[a-z_]+?)(?P<suffix>_d\d+.*)?$")
+PANELS_PER_LINE = 3
+"""Figures draw one panel per task, this many side by side."""
 
 
 @dataclass
@@ -39,6 +48,8 @@ class Run:
     curves: dict[str, list[tuple[int, float]]]  # task -> [(step, success)]
     step: int | None = None
     """Step of the evaluated (selected) checkpoint."""
+    confusion: dict | None = None
+    """The eval.json's prototype confusion matrix (policies with a task prototype)."""
 
 
 @dataclass
@@ -48,11 +59,20 @@ class Row:
     """task -> runs (a merged separate row has different runs per task)."""
 
 
-def _row_and_task(name: str, tasks: list[str]) -> tuple[str, list[str]]:
-    m = SEPARATE.match(name)
-    if m and m["task"] in tasks:
-        return f"act_separate{m['suffix'] or ''}", [m["task"]]
-    return name, tasks
+def _row_and_task(name: str, report: dict) -> tuple[str, list[str]]:
+    """The row a run belongs to and the tasks it reports for it.
+
+    A run trained on one task (its recipe's ``data.tasks``; else the one task it was evaluated on) whose name
+    holds that task (``act_separate_stack_cube_six``) is that task's part of the row named without it
+    (``act_separate_six``); any other run is its own row, for every task it was evaluated on.
+    """
+    evaluated = list(report["summary"])
+    trained = (report.get("recipe") or {}).get("data", {}).get("tasks") or evaluated
+    if len(trained) == 1 and trained[0] in evaluated:
+        row = re.sub(rf"_{re.escape(trained[0])}(?=_|$)", "", name, count=1)
+        if row != name:
+            return row, [trained[0]]
+    return name, evaluated
 
 
 def _curve(path: Path) -> list[tuple[int, float]]:
@@ -65,14 +85,14 @@ def load_study(folder: Path) -> dict[str, Row]:
     for report_path in sorted(folder.glob("*/seed*/eval.json")):
         run_dir = report_path.parent
         report = json.loads(report_path.read_text())
-        tasks = list(report["summary"])
-        row_name, own = _row_and_task(run_dir.parent.name, tasks)
+        row_name, own = _row_and_task(run_dir.parent.name, report)
         seed = int(run_dir.name.removeprefix("seed"))
         curves = {}
         for task in own:
             path = run_dir / "metrics" / "eval" / f"success_{task}.csv"
             curves[task] = _curve(path) if path.is_file() else []
-        run = Run(seed, {t: report["summary"][t] for t in own}, curves, report.get("checkpoint_step"))
+        summary = {t: report["summary"][t] for t in own}
+        run = Run(seed, summary, curves, report.get("checkpoint_step"), report.get("confusion"))
         row = rows.setdefault(row_name, Row(row_name))
         for task in own:
             row.runs.setdefault(task, []).append(run)
@@ -88,14 +108,13 @@ def _stat(values: list[float]) -> str:
 
 
 def cell_values(runs: list[Run], task: str, mode: str, key: str = "success") -> list[float]:
-    return [r.summary[task][mode][key]["mean"] for r in runs if mode in r.summary[task]]
+    """Each run's mean of ``key`` (runs without the mode or the metric, e.g. no prototype accuracy, skipped)."""
+    return [r.summary[task][mode][key]["mean"] for r in runs if key in r.summary[task].get(mode, {})]
 
 
 def study_table(rows: dict[str, Row], tasks: list[str]) -> str:
     """Success per task and mode: mean ± std over training seeds (per-seed values and episodes below)."""
-    head = "| row | seeds (selected step) | " + " | ".join(
-        f"{TASK_LABELS.get(t, t)} {MODES[m]}" for t in tasks for m in MODES
-    )
+    head = "| row | seeds (selected step) | " + " | ".join(f"{task_label(t)} {MODES[m]}" for t in tasks for m in MODES)
     lines = [head + " |", "| --- | --- |" + " --- |" * (len(tasks) * len(MODES))]
     for name, row in rows.items():
         per_task = {t: ", ".join(f"{r.seed} ({r.step})" for r in sorted(runs, key=lambda r: r.seed))
@@ -103,7 +122,7 @@ def study_table(rows: dict[str, Row], tasks: list[str]) -> str:
         if len(set(per_task.values())) == 1:
             seeds = next(iter(per_task.values()))
         else:  # a merged separate row: each task has its own runs
-            seeds = "; ".join(f"{TASK_LABELS.get(t, t)}: {v}" for t, v in per_task.items())
+            seeds = "; ".join(f"{task_label(t)}: {v}" for t, v in per_task.items())
         cells = []
         for t in tasks:
             for m in MODES:
@@ -116,24 +135,89 @@ def study_table(rows: dict[str, Row], tasks: list[str]) -> str:
     return "\n".join(lines)
 
 
+def _stages(task: str) -> range:
+    """The task's reward stages 1..top (the registry's ``max_reward``; 4 for a task it does not know)."""
+    spec = TASKS.get(task)
+    return range(1, (spec.max_reward if spec is not None else 4) + 1)
+
+
 def stage_table(rows: dict[str, Row], tasks: list[str], mode: str = "te") -> str:
     """Reward-stage shares (reached stage >= k), mean over training seeds."""
-    head = "| row | " + " | ".join(f"{TASK_LABELS.get(t, t)} stage {k}" for t in tasks for k in (1, 2, 3, 4))
-    lines = [head + " |", "| --- |" + " --- |" * (4 * len(tasks))]
+    head = "| row | " + " | ".join(f"{task_label(t)} stage {k}" for t in tasks for k in _stages(t))
+    lines = [head + " |", "| --- |" + " --- |" * sum(len(_stages(t)) for t in tasks)]
     for name, row in rows.items():
         cells = []
         for t in tasks:
             runs = row.runs.get(t, [])
-            for k in (1, 2, 3, 4):
+            for k in _stages(t):
                 values = cell_values(runs, t, mode, f"stage_{k}")
                 cells.append(f"{statistics.fmean(values):.2f}" if values else "-")
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
 
+def accuracy_table(rows: dict[str, Row], tasks: list[str]) -> str:
+    """Prototype accuracy per task and mode (share of control steps the prototype believed the true task), mean ±
+    std over training seeds; only rows with a task prototype (empty string if none has one)."""
+    lines = []
+    for name, row in rows.items():
+        cells = [_stat(cell_values(row.runs.get(t, []), t, m, "task_accuracy")) for t in tasks for m in MODES]
+        if any(c != "-" for c in cells):
+            lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    if not lines:
+        return ""
+    head = "| row | " + " | ".join(f"{task_label(t)} {MODES[m]}" for t in tasks for m in MODES) + " |"
+    return "\n".join([head, "| --- |" + " --- |" * (len(tasks) * len(MODES)), *lines])
+
+
+def confusion_tables(rows: dict[str, Row], mode: str = "te") -> str:
+    """Per row with a prototype: its confusion matrix (true x believed task, share of control steps), the mean
+    over its training seeds' matrices (runs with another task layout are left out and counted)."""
+    blocks = []
+    for name, row in rows.items():
+        runs = list(
+            {id(r): r for runs in row.runs.values() for r in runs if r.confusion and mode in r.confusion}.values()
+        )
+        if not runs:
+            continue
+        first = runs[0].confusion
+        layout = (first["believed"], first[mode]["true"])
+        same = [r for r in runs if (r.confusion["believed"], r.confusion[mode]["true"]) == layout]
+        believed, true = layout
+        lines = [
+            f"{name} ({MODES[mode]}, mean over {len(same)} training seed(s)"
+            + (f"; {len(runs) - len(same)} with another task layout left out" if len(same) < len(runs) else "")
+            + "): rows the true task, columns the believed task",
+            "",
+            "| true / believed | " + " | ".join(task_label(t) for t in believed) + " |",
+            "|" + " --- |" * (len(believed) + 1),
+        ]
+        for i, task in enumerate(true):
+            cells = []
+            for j, other in enumerate(believed):
+                values = [
+                    r.confusion[mode]["share"][i][j] for r in same if r.confusion[mode]["share"][i][j] is not None
+                ]
+                text = f"{statistics.fmean(values):.2f}" if values else "-"
+                cells.append(f"**{text}**" if other == task else text)
+            lines.append(f"| {task_label(task)} | " + " | ".join(cells) + " |")
+        blocks.append("\n".join(lines))
+    return "\n\n".join(blocks)
+
+
+def _task_axes(tasks: list[str]) -> tuple[Figure, list]:
+    """One 6x4-inch panel per task, ``PANELS_PER_LINE`` to a line (unused panels of the last line hidden)."""
+    cols = min(len(tasks), PANELS_PER_LINE)
+    lines = math.ceil(len(tasks) / cols)
+    fig = Figure(figsize=(6 * cols, 4 * lines), layout="constrained")
+    axes = list(fig.subplots(lines, cols, squeeze=False).flat)
+    for ax in axes[len(tasks) :]:
+        ax.set_visible(False)
+    return fig, axes[: len(tasks)]
+
+
 def curves_figure(rows: dict[str, Row], tasks: list[str]) -> Figure:
-    fig = Figure(figsize=(6 * len(tasks), 4), layout="constrained")
-    axes = fig.subplots(1, len(tasks), squeeze=False)[0]
+    fig, axes = _task_axes(tasks)
     colors = {name: f"C{i}" for i, name in enumerate(rows)}  # one colour per row in every panel
     for ax, task in zip(axes, tasks, strict=True):
         for name, row in rows.items():
@@ -145,7 +229,7 @@ def curves_figure(rows: dict[str, Row], tasks: list[str]) -> Figure:
             mean = [statistics.fmean(v) for v in table]
             line = ax.plot(steps, mean, marker="o", color=colors[name], label=f"{name} ({len(runs)} seeds)")[0]
             ax.fill_between(steps, [min(v) for v in table], [max(v) for v in table], color=line.get_color(), alpha=0.15)
-        ax.set_title(f"{TASK_LABELS.get(task, task)}: selection rollouts (TE)")
+        ax.set_title(f"{task_label(task)}: selection rollouts (TE)")
         ax.set_xlabel("training step")
         ax.set_ylabel("success rate (mean over seeds, band = min-max)")
         ax.set_ylim(-0.02, 1.02)
@@ -155,8 +239,7 @@ def curves_figure(rows: dict[str, Row], tasks: list[str]) -> Figure:
 
 
 def success_figure(rows: dict[str, Row], tasks: list[str]) -> Figure:
-    fig = Figure(figsize=(6 * len(tasks), 4), layout="constrained")
-    axes = fig.subplots(1, len(tasks), squeeze=False)[0]
+    fig, axes = _task_axes(tasks)
     names = list(rows)
     width = 0.8 / len(MODES)
     for ax, task in zip(axes, tasks, strict=True):
@@ -170,7 +253,7 @@ def success_figure(rows: dict[str, Row], tasks: list[str]) -> Figure:
                     stds.append(statistics.pstdev(values) if len(values) > 1 else 0.0)
             ax.bar(xs, means, width, yerr=stds, capsize=3, label=MODES[mode])
         ax.set_xticks(range(len(names)), names, rotation=20, ha="right", fontsize=8)
-        ax.set_title(f"{TASK_LABELS.get(task, task)} (error bars: std over training seeds)")
+        ax.set_title(f"{task_label(task)} (error bars: std over training seeds)")
         ax.set_ylabel("success rate")
         ax.set_ylim(0, 1.05)
         ax.legend(fontsize=8)
@@ -185,17 +268,20 @@ def main(argv: list[str] | None = None) -> None:
     rows = load_study(args.folder)
     if not rows:
         raise SystemExit(f"error: no <row>/seed<k>/eval.json under {args.folder}; run scripts/study_row.sh first")
-    tasks = sorted({t for row in rows.values() for t in row.runs}, key=lambda t: (t != "insertion", t))
+    tasks = registry_order(t for row in rows.values() for t in row.runs)
     out = args.out or args.folder / "figures"
     out.mkdir(parents=True, exist_ok=True)
-    text = "\n\n".join(
-        [
-            "## Success rate (mean ± std over training seeds; per-seed values; episodes per seed)",
-            study_table(rows, tasks),
-            "## Reward-stage shares with TE (episodes reaching stage >= k, mean over training seeds)",
-            stage_table(rows, tasks),
-        ]
-    )
+    sections = [
+        "## Success rate (mean ± std over training seeds; per-seed values; episodes per seed)",
+        study_table(rows, tasks),
+        "## Reward-stage shares with TE (episodes reaching stage >= k, mean over training seeds)",
+        stage_table(rows, tasks),
+    ]
+    accuracy = accuracy_table(rows, tasks)
+    if accuracy:
+        sections += ["## Prototype accuracy (share of control steps, mean ± std over training seeds)", accuracy]
+        sections += ["## Prototype confusion with TE (share of the true task's control steps)", confusion_tables(rows)]
+    text = "\n\n".join(sections)
     (out / "study.md").write_text(text + "\n")
     curves_figure(rows, tasks).savefig(out / "curves.png", dpi=120)
     success_figure(rows, tasks).savefig(out / "success.png", dpi=120)

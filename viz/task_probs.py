@@ -19,6 +19,11 @@ from matplotlib.figure import Figure
 from maeact.envs.robot import CONTROL_DT
 from maeact.recording import Recording
 
+try:  # imported as the package viz (tests) or run as a script (viz/ on sys.path)
+    from viz.task_style import task_color, task_label
+except ImportError:  # pragma: no cover - the script case
+    from task_style import task_color, task_label  # type: ignore[no-redef]
+
 log = logging.getLogger(__name__)
 
 
@@ -32,14 +37,17 @@ def plot_task_probs(
     size_px: tuple[int, int] = (640, 320),
     dpi: int = 100,
 ) -> Path:
-    """Draw one line per task (x: control step, y: probability) into `out`, exactly `size_px` (W, H) pixels."""
+    """Draw one line per task (x: control step, y: probability) into `out`, exactly `size_px` (W, H) pixels.
+
+    Lines carry the registry's label and colour of their task (the same colour as in every other figure)."""
     if not probs:
         raise ValueError("no task probabilities to plot; log them with EpisodeRecorder.log_step(task_probs=...)")
     # A bare Figure renders with the Agg canvas: no pyplot, no global backend or figure state.
     fig = Figure(figsize=(size_px[0] / dpi, size_px[1] / dpi), dpi=dpi)
     ax = fig.subplots()
-    for name, values in probs.items():
-        ax.plot(steps, values, label=name, linewidth=2.5 if name == true_task else 1.2)
+    for i, (name, values) in enumerate(probs.items()):
+        width = 2.5 if name == true_task else 1.2
+        ax.plot(steps, values, label=task_label(name), color=task_color(name, i), linewidth=width)
     ax.set_ylim(-0.02, 1.02)
     ax.set_xlabel(f"step ({1 / CONTROL_DT:.0f} Hz)")
     ax.set_ylabel("task probability")
