@@ -26,7 +26,8 @@ ROWS = {
     "mae_act_ukh": (BOTH, "mixture", "task", True),
 }
 NAMES = [name for name, _ in list_recipes()]
-MINI = [name for name in NAMES if name.startswith("mini/")]
+MINI = [name for name in NAMES if name.startswith("mini/") and not name.endswith("_six")]
+"""The paper's rows at CPU scale (the six-task recipes, ``mini/*_six``, are tests/test_six_tasks.py's)."""
 
 
 def ablation(name: str) -> tuple:

@@ -1,0 +1,123 @@
+"""The six-task recipes (issue 14): they take N from the registry, build, compute a loss, train and evaluate."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+import torch
+from tensordict import TensorDict
+
+from maeact.config import load_recipe
+from maeact.data.collect import collect
+from maeact.envs.tasks import TASKS, get_task
+from maeact.losses import build_loss
+from maeact.modules import build_policy
+from maeact.modules.summary import parameter_table
+from maeact.processor import POSE_DIM, object_kinds
+
+from .conftest import TINY, TINY_MODEL
+
+SIX = list(TASKS)
+UNIFIED = ["mini/act_unified_six", "mini/mae_act_ukh_six"]
+SEPARATE = [f"mini/act_separate_{t}_six" for t in SIX]
+
+
+def test_six_task_registry_and_object_kinds():
+    assert len(SIX) == 6
+    # one slot group per object KIND: the four new tasks add only the blue cube and the bin
+    assert len(object_kinds(SIX)) == len(object_kinds(["insertion", "transfer_cube"])) + 2
+
+
+@pytest.mark.parametrize("name", UNIFIED + SEPARATE)
+def test_six_task_recipes_are_the_study_scale_on_the_registry(name):
+    r = load_recipe(name)
+    m, t = r.model, r.train
+    assert r.name == name and r.description
+    assert r.data.tasks == (SIX if name in UNIFIED else [name.removeprefix("mini/act_separate_").removesuffix("_six")])
+    assert m.num_tasks == len(r.data.tasks)
+    assert (m.observation, m.hidden_dim, m.ff_dim, m.enc_layers, m.cvae_layers, m.chunk_size) == (
+        "state", 256, 1024, 2, 2, 100
+    )  # fmt: skip
+    assert m.env_state_dim == POSE_DIM * len(object_kinds(r.data.tasks))
+    assert (t.lr_schedule, t.ema, t.eval_every, t.steps, t.batch_size, t.lr) == ("cosine", 0.998, 500, 3000, 8, 1e-4)
+    row = {"mini/act_unified_six": ("act_unified", "positional", "shared", False),
+           "mini/mae_act_ukh_six": ("mae_act_ukh", "mixture", "task", True)}.get(name)  # fmt: skip
+    expected = row or ("act_separate", "positional", "shared", False)
+    assert (r.paper_row, m.queries, m.heads, r.loss.latent) == expected
+
+
+def test_six_task_mae_act_banks_take_n_from_the_tasks():
+    """Parameter counts of the six-task MAE-ACT: prototype Linear(D, 6), six expert query sets, six heads."""
+    r = load_recipe("mini/mae_act_ukh_six")
+    d, c, n = r.model.hidden_dim, r.model.chunk_size, len(SIX)
+    counts = dict(parameter_table(build_policy(r.model)))
+    assert counts["prototype"] == d * n + n
+    assert counts["queries"] == n * (c * 2 * d + 2 * d * d + d)  # phi_i [C, 2D] + its projection 2D -> D
+    assert counts["heads"] == n * (d * 14 + 14) + d + 1  # one action head per task + the shared is_pad head
+    unified = dict(parameter_table(build_policy(load_recipe("mini/act_unified_six").model)))
+    assert unified["prototype"] == 0 and unified["queries"] == c * d
+
+
+def test_six_task_policy_forward_and_loss_on_a_synthetic_batch():
+    r = load_recipe("mini/mae_act_ukh_six", TINY_MODEL)
+    n, b, chunk = len(SIX), 12, r.model.chunk_size
+    torch.manual_seed(0)
+    policy = build_policy(r.model)
+    loss = build_loss(r.loss, policy, num_tasks=n)
+    is_pad = torch.zeros(b, chunk, dtype=torch.bool)
+    is_pad[0, chunk // 2 :] = True
+    batch = TensorDict(
+        {
+            "observation": {"qpos": torch.randn(b, 14), "env_state": torch.randn(b, r.model.env_state_dim)},
+            "action": torch.randn(b, chunk, 14),
+            "action_is_pad": is_pad,
+            "task_id": torch.arange(b) % n,  # every task twice
+        },
+        batch_size=[b],
+    )
+    out = loss(batch)
+    assert {"prototype", "latent"} <= set(loss.terms)
+    total = sum(value for key, value in out.items() if key.startswith("loss"))  # as the trainer sums them
+    assert torch.isfinite(total) and {"loss_prototype", "loss_latent", "symkl"} <= set(out.keys())
+    total.backward()
+    phi = [p for name, p in loss.named_parameters() if name.endswith("phi")]
+    assert len(phi) == 1 and phi[0].shape[0] == n
+    assert all(phi[0].grad[i].abs().sum() > 0 for i in range(n))  # psi-weighted mixture: every expert learns
+    with torch.no_grad():
+        probs = policy(batch.clone())["task", "probs"]
+    assert probs.shape == (b, n) and torch.allclose(probs.sum(-1), torch.ones(b))
+
+
+@pytest.fixture(scope="module")
+def six_task_root(tiny_dataset_root, tmp_path_factory):
+    """Two tiny scripted episodes of every task: the conftest's two, plus the four new ones (no cameras)."""
+    root = tmp_path_factory.mktemp("six")
+    for task in SIX:
+        folder = f"sim_{task}_scripted"
+        if (tiny_dataset_root / folder).is_dir():
+            (root / folder).symlink_to(tiny_dataset_root / folder)
+        else:
+            collect(task, 2, root / folder, seed=0, **{**TINY, "cameras": ()})
+    return root
+
+
+def test_six_task_mae_act_trains_and_evaluates(six_task_root, tmp_path):
+    """A few steps of the six-task recipe, then its evaluation on every task, with the 6 x 6 confusion."""
+    from maeact.evaluation import evaluate
+    from maeact.training import train
+
+    recipe = load_recipe("mini/mae_act_ukh_six", [f"data.root={six_task_root}", f"data.cache_dir={tmp_path / 'c'}",
+                                                  *TINY_MODEL, "train.steps=2", "train.eval_every=0",
+                                                  "train.val_every=2", "train.ckpt_every=2", "train.warmup_steps=1",
+                                                  "train.device=cpu", f"out={tmp_path / 'run'}"])  # fmt: skip
+    run = train(recipe, progress=False)
+    report = evaluate(run / "last.pt", episodes=1, seeds=1, max_steps=6, temporal_ensemble="on",
+                      out=tmp_path / "eval", progress=False)  # fmt: skip
+    assert list(report["summary"]) == SIX and len(report["episodes"]) == len(SIX)
+    conf = json.loads((tmp_path / "eval" / "eval.json").read_text())["confusion"]
+    assert conf["believed"] == conf["te"]["true"] == SIX and "no_te" not in conf
+    assert [sum(row) for row in conf["te"]["steps"]] == [6] * len(SIX)
+    table = (tmp_path / "eval" / "table.md").read_text().splitlines()
+    assert all(f"{get_task(t).label} w/ TE Success" in table[0] for t in SIX)
+    assert "| true / believed | " + " | ".join(get_task(t).label for t in SIX) + " | steps |" in table
