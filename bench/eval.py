@@ -1,6 +1,13 @@
-"""Evaluation throughput: episodes per minute with 1 and 2 workers, at 480x640 (images) and at the mini size.
+"""Evaluation throughput: episodes per minute with 1 and 2 workers, at 480x640 (images) and at the mini size,
+and where one worker's time goes.
 
     .venv/bin/python bench/eval.py [--episodes 4] [--data-root data]
+    .venv/bin/python bench/eval.py --breakdown-only --episodes 2
+
+The breakdown runs one worker in this process with timers around render, image resize, the policy network,
+the executor's own work (temporal ensemble / chunk queue), physics and the Rerun recording; "other" is the rest
+of the episode's wall time (env and TensorDict plumbing, processor, bookkeeping). The floor is render + policy
++ physics of the same configuration measured ALONE (a loop of each, same sizes); "of floor" is floor / actual.
 
 Each case builds an UNTRAINED checkpoint of a recipe (real network, statistics from the real episodes), then
 times `maeact.evaluation.evaluate` on full 400-step episodes of transfer cube with temporal ensemble (the costly
@@ -11,16 +18,21 @@ resize to the recipe's input size. Run it alone: the cores are what is measured.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import tempfile
 import time
+from collections import defaultdict
+from collections.abc import Iterator
 from pathlib import Path
 
+import numpy as np
 import torch
 
 import maeact  # noqa: F401  (before tensordict/dm_control: preloads triton ahead of EGL)
 from maeact.checkpoint import save_checkpoint
 from maeact.config import load_recipe
 from maeact.data.dataset import TaskDatasets
+from maeact.data.hdf5 import EpisodeFileError
 from maeact.evaluation import evaluate
 from maeact.modules import build_policy
 
@@ -42,18 +54,138 @@ def untrained_checkpoint(recipe_name: str, data_root: str, folder: Path) -> Path
     )
 
 
+class StepTimers:
+    """Wall time spent inside chosen functions while active (inclusive; nested timers are subtracted later)."""
+
+    def __init__(self) -> None:
+        self.seconds: dict[str, float] = defaultdict(float)
+
+    @contextlib.contextmanager
+    def around(self, owner, attr: str, name: str) -> Iterator[None]:
+        original = getattr(owner, attr)
+
+        def timed(*args, **kwargs):
+            start = time.perf_counter()
+            try:
+                return original(*args, **kwargs)
+            finally:
+                self.seconds[name] += time.perf_counter() - start
+
+        setattr(owner, attr, timed)
+        try:
+            yield
+        finally:
+            setattr(owner, attr, original)
+
+
+def breakdown(ckpt: Path, render: tuple[int, int], episodes: int, record: bool) -> dict[str, float]:
+    """Milliseconds per control step by component for `episodes` episodes in this process (one worker)."""
+    import maeact.deploy
+    import maeact.envs.sim
+    import maeact.modules.executors
+    import maeact.processor
+    import maeact.recording.writer
+    from maeact.evaluation.rollout import EpisodeJob, RolloutWorker
+
+    timers, worker, steps = StepTimers(), RolloutWorker(), 0
+    patches = [
+        (maeact.envs.sim.Sim, "render", "render"),
+        (maeact.envs.sim, "step_physics", "physics"),
+        (maeact.processor, "resize_images", "resize"),
+        (maeact.deploy.PolicyTap, "forward", "policy"),
+        (maeact.modules.executors.TemporalEnsemble, "forward", "executor"),
+        (maeact.modules.executors.ChunkExecutor, "forward", "executor"),
+        (maeact.recording.writer, "log_episode", "recording"),
+    ]
+    with contextlib.ExitStack() as stack:
+        for owner, attr, name in patches:
+            if hasattr(owner, attr):
+                stack.enter_context(timers.around(owner, attr, name))
+        start = time.perf_counter()
+        for i in range(episodes):
+            job = EpisodeJob(str(ckpt), "transfer_cube", 100000, i, True, render, False, record=record)
+            steps += worker.run(job).steps
+        wall = time.perf_counter() - start
+    ms = {k: 1e3 * v / steps for k, v in timers.seconds.items()}
+    ms["ensemble"] = ms.pop("executor", 0.0) - ms.get("policy", 0.0)  # the executor's own share
+    ms["other"] = 1e3 * wall / steps - sum(ms.values())
+    ms["total"] = 1e3 * wall / steps
+    ms["floor"] = floor_ms(ckpt, render, worker)
+    return ms
+
+
+def floor_ms(ckpt: Path, render: tuple[int, int], worker, n: int = 100) -> float:
+    """render + policy + physics of the configuration, each measured alone (ms per control step)."""
+    from tensordict import TensorDict
+
+    from maeact.deploy import DeployedPolicy
+    from maeact.envs.aloha import INIT_ENV_STATE_KEY
+    from maeact.envs.assets import step_physics
+    from maeact.envs.tasks import get_task
+
+    policy, recipe, processor = worker.policy(str(ckpt))
+    cameras = tuple(recipe.model.cameras) if recipe.model.observation == "images" else ()
+    env = worker.env("transfer_cube", cameras, render, False, None)
+    start_state = get_task("transfer_cube").sample_objects(np.random.default_rng(0))
+    td = env.reset(TensorDict({INIT_ENV_STATE_KEY: torch.as_tensor(start_state)}, []))
+    sim = env.sim
+    t0 = time.perf_counter()
+    for _ in range(n):
+        for cam in sim.cameras:
+            sim.render(cam)
+    render_s = time.perf_counter() - t0
+    ctrl = sim.physics.data.ctrl.copy()
+    t0 = time.perf_counter()
+    for _ in range(n):
+        step_physics(sim.physics, ctrl)
+    physics_s = time.perf_counter() - t0
+    deployed = DeployedPolicy(policy, recipe, processor, "transfer_cube", temporal_ensemble=True)
+    obs = deployed.policy_input(td)
+    obs["is_init"] = torch.tensor([[True]])
+    with torch.no_grad():
+        deployed.tap(obs.clone())
+        t0 = time.perf_counter()
+        for _ in range(n):
+            deployed.tap(obs.clone())
+    policy_s = time.perf_counter() - t0
+    return 1e3 * (render_s + physics_s + policy_s) / n
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--episodes", type=int, default=4)
     parser.add_argument("--data-root", default="data")
     parser.add_argument("--workers", type=int, nargs="+", default=[1, 2])
+    parser.add_argument("--breakdown-only", action="store_true", help="skip the episodes/min table")
+    parser.add_argument("--record", action="store_true", help="record each breakdown episode into Rerun")
     args = parser.parse_args()
     torch.set_num_threads(1)
+    parts = ("render", "resize", "policy", "ensemble", "physics", "recording", "other")
+    print(f"| case (1 worker, ms per control step) | {' | '.join(parts)} | total | floor | of floor |")
+    print("| --- |" + " --- |" * (len(parts) + 3))
+    for name, recipe, render in CASES:
+        with tempfile.TemporaryDirectory() as tmp:
+            try:
+                ckpt = untrained_checkpoint(recipe, args.data_root, Path(tmp))
+            except EpisodeFileError as e:  # e.g. a dataset collected without cameras
+                print(f"| {name} | skipped: {e} (e.g. `maeact collect --task transfer_cube --episodes 4 --out "
+                      f"<root>/sim_transfer_cube_scripted` and --data-root <root>) |")  # fmt: skip
+                continue
+            ms = breakdown(ckpt, render, args.episodes, args.record)
+            cells = " | ".join(f"{ms.get(p, 0.0):.1f}" for p in parts)
+            print(f"| {name} | {cells} | {ms['total']:.1f} | {ms['floor']:.1f} | {ms['floor'] / ms['total']:.0%} |",
+                  flush=True)  # fmt: skip
+    if args.breakdown_only:
+        return
+    print()
     print("| case | workers | episodes | wall s | episodes/min |")
     print("| --- | --- | --- | --- | --- |")
     for name, recipe, render in CASES:
         with tempfile.TemporaryDirectory() as tmp:
-            ckpt = untrained_checkpoint(recipe, args.data_root, Path(tmp))
+            try:
+                ckpt = untrained_checkpoint(recipe, args.data_root, Path(tmp))
+            except EpisodeFileError:
+                continue  # said in the breakdown table
             for workers in args.workers:
                 t0 = time.perf_counter()
                 evaluate(ckpt, tasks=["transfer_cube"], episodes=args.episodes, seeds=1, temporal_ensemble="on",
