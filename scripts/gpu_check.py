@@ -29,6 +29,8 @@ from maeact.data.collect import collect
 from maeact.evaluation import evaluate
 from maeact.training import train
 
+PAPER_ROWS = ("act_separate_transfer_cube", "mae_act_ukh")
+"""The reference ACT and MAE-ACT U+K+H recipes at paper scale."""
 SPEED_MODES = (("fp32", False, False), ("bf16", True, False), ("bf16 + compile", True, True))
 
 
@@ -42,7 +44,7 @@ def speed_table(device: str, steps: int, out: Path, image_hw=(480, 640), modes=S
     rows = {}
     print("| row | mode | train step (ms) | peak memory (GiB) | inference, batch 1 (ms) |")
     print("| --- | --- | --- | --- | --- |")
-    for name in ("act_separate_transfer_cube", "mae_act_ukh"):
+    for name in PAPER_ROWS:
         recipe: RecipeConfig = load_recipe(name)
         for mode, amp, compiled in modes:
             torch.manual_seed(0)
@@ -84,10 +86,12 @@ def main() -> None:
     if args.speed_only:
         return
     data = args.out / "data"
-    for task in ("transfer_cube", "insertion"):
+    rows = PAPER_ROWS
+    tasks = dict.fromkeys(t for row in rows for t in load_recipe(row).data.tasks)  # the rows' tasks, in order
+    for task in tasks:
         collect(task, 3, data / f"sim_{task}_scripted", workers=args.workers, shadows=False)
     report = {"gpu": torch.cuda.get_device_name(0), "maeact_version": maeact.__version__, "rows": {}}
-    for name in ("act_separate_transfer_cube", "mae_act_ukh"):
+    for name in rows:
         recipe = load_recipe(name, [f"data.root={data}", f"out={args.out / name}", f"train.steps={args.steps}",
                                     "train.device=cuda", "train.val_every=100", "train.ckpt_every=100",
                                     "data.val_fraction=0.34"])  # fmt: skip
