@@ -4,18 +4,17 @@
 #   bash scripts/study_plan.sh           # prints the plan
 #   bash scripts/study_plan.sh run       # runs it (two queues side by side; resumable: rerun to continue)
 #
-# Done so far (results/cpu-study-2/README.md): the D 256 core rows, 2 training seeds (MAE-ACT 1).
+# Done so far (results/cpu-study-2/README.md): the D 256 core rows, 3 training seeds each.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 QUEUE_A=(
-  "study/mae_act_ukh_d256 1" "study/act_unified_d256 2" "study/mae_act_ukh_d256 2"        # core: 3 seeds
+  "study/mae_act_ukh_d256_teacher 0"                                                      # H6: upper bound
   "study/act_unified_d256_pcgrad 0" "study/mae_act_ukh_d256_free_bits 0"                  # H3, H5 screens
   "study/act_unified_d128 0" "study/mae_act_ukh_d128 0"                                   # H1 at D 128
   "study/act_unified_d256_long 0"                                                         # H2
 )
 QUEUE_B=(
-  "study/act_separate_insertion_d256 2" "study/act_separate_transfer_cube_d256 2"          # core: 3 seeds
-  "study/mae_act_ukh_d256_teacher 0" "study/act_unified_d256_presence 0"                   # H6, H4 screens
+  "study/act_unified_d256_presence 0"                                                      # H4 screen
   "study/act_separate_insertion_d128 0" "study/act_separate_transfer_cube_d128 0"          # H1 at D 128
   "study/mae_act_ukh_d256_pcgrad 0" "study/act_separate_insertion_d256_long 0"             # H3, H2
 )
