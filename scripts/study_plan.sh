@@ -8,15 +8,16 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 QUEUE_A=(
-  "study/mae_act_ukh_d256_teacher 0"                                                      # H6: upper bound
+  "study/mae_act_ukh_d256_long 0"                                                         # H2 first: the unified
+  "study/mae_act_ukh_d256_teacher 0"                                                      # curves still rise at 3000
   "study/act_unified_d256_pcgrad 0" "study/mae_act_ukh_d256_free_bits 0"                  # H3, H5 screens
   "study/act_unified_d128 0" "study/mae_act_ukh_d128 0"                                   # H1 at D 128
-  "study/act_unified_d256_long 0"                                                         # H2
 )
 QUEUE_B=(
-  "study/act_unified_d256_presence 0"                                                      # H4 screen
+  "study/act_unified_d256_long 0" "study/act_separate_insertion_d256_long 0"              # H2
+  "study/act_unified_d256_presence 0"                                                     # H4 screen
   "study/act_separate_insertion_d128 0" "study/act_separate_transfer_cube_d128 0"          # H1 at D 128
-  "study/mae_act_ukh_d256_pcgrad 0" "study/act_separate_insertion_d256_long 0"             # H3, H2
+  "study/mae_act_ukh_d256_pcgrad 0"                                                       # H3
 )
 if [ "${1:-}" != run ]; then
   printf 'queue A: %s\n' "${QUEUE_A[@]}"; printf 'queue B: %s\n' "${QUEUE_B[@]}"; exit 0
