@@ -8,8 +8,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 QUEUE_A=(
-  "study/mae_act_ukh_d256_long 0"                                                         # H2 first: the unified
-  "study/mae_act_ukh_d256_teacher 0"                                                      # curves still rise at 3000
+  "study/mae_act_ukh_d256_long 0"                                                         # H2 first: the unified curves still rise at 3000
   "study/act_unified_d256_pcgrad 0" "study/mae_act_ukh_d256_free_bits 0"                  # H3, H5 screens
   "study/act_unified_d128 0" "study/mae_act_ukh_d128 0"                                   # H1 at D 128
 )
