@@ -36,24 +36,8 @@ collect() {  # as the second study's data: 50 episodes per task, seeds 0-49, no 
   done
 }
 
-row() {
-  local recipe=$1 seed=$2; shift 2
-  local name=${recipe#mini/}
-  local run="$RUNS/$name/seed$seed" dest="$OUT/$name/seed$seed"
-  mkdir -p "$dest"
-  local t0 t1 t2 resume=false
-  [ -f "$run/last.pt" ] && resume=true
-  t0=$(date +%s)
-  $BIN/maeact train recipe="$recipe" out="$run" train.seed="$seed" train.num_threads=1 resume=$resume "$@"
-  t1=$(date +%s)
-  $BIN/maeact eval --ckpt "$run/best_success.pt" --episodes 50 --seeds 2 --temporal-ensemble both --workers 1 \
-    --out "$run/eval"
-  t2=$(date +%s)
-  cp "$run/eval/eval.json" "$run/eval/table.md" "$run/config.yaml" "$dest/"
-  rm -rf "$dest/metrics"; cp -r "$run/metrics/scalars" "$dest/metrics"
-  printf 'recipe %s\nseed %s\noverrides %s\ntrain_s %d\neval_s %d\ncommand bash scripts/six_tasks.sh row %s %s %s\n' \
-    "$recipe" "$seed" "$*" $((t1 - t0)) $((t2 - t1)) "$recipe" "$seed" "$*" > "$dest/timing.txt"
-  echo "$recipe seed $seed: train $((t1 - t0)) s, eval $((t2 - t1)) s"
+row() {  # one row x training seed: the second study's row script, into this study's folders
+  OUT="$OUT" RUNS="$RUNS" COMMAND="bash scripts/six_tasks.sh row" bash scripts/study_row.sh "$@"
 }
 
 figures() {

@@ -10,13 +10,19 @@
 #    2 seeds = 100 episodes per task, with and without temporal ensemble;
 # 3. copies eval.json, table.md, config.yaml, the metrics CSVs (training, validation and selection-rollout
 #    curves) and the wall times into results/cpu-study-2/<recipe name>/seed<k>/ (no checkpoints in git).
+#
+# Another study reuses it through the environment: OUT (results root, default results/cpu-study-2), RUNS (run
+# root, default runs/cpu-study-2), COMMAND (how timing.txt names the command, default this script).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 recipe=$1; seed=$2; shift 2
 BIN=.venv/bin
-name=${recipe#study/}
-run="runs/cpu-study-2/$name/seed$seed"
-dest="results/cpu-study-2/$name/seed$seed"
+OUT=${OUT:-results/cpu-study-2}
+RUNS=${RUNS:-runs/cpu-study-2}
+COMMAND=${COMMAND:-bash scripts/study_row.sh}
+name=${recipe#*/}
+run="$RUNS/$name/seed$seed"
+dest="$OUT/$name/seed$seed"
 mkdir -p "$dest"
 export OMP_NUM_THREADS=1 MKL_NUM_THREADS=1  # one core per job; two jobs side by side on 2 cores
 t0=$(date +%s)
@@ -28,6 +34,6 @@ $BIN/maeact eval --ckpt "$run/best_success.pt" --episodes 50 --seeds 2 --tempora
 t2=$(date +%s)
 cp "$run/eval/eval.json" "$run/eval/table.md" "$run/config.yaml" "$dest/"
 rm -rf "$dest/metrics"; cp -r "$run/metrics/scalars" "$dest/metrics"
-printf 'recipe %s\nseed %s\noverrides %s\ntrain_s %d\neval_s %d\ncommand bash scripts/study_row.sh %s %s %s\n' \
-  "$recipe" "$seed" "$*" $((t1 - t0)) $((t2 - t1)) "$recipe" "$seed" "$*" > "$dest/timing.txt"
+printf 'recipe %s\nseed %s\noverrides %s\ntrain_s %d\neval_s %d\ncommand %s %s %s %s\n' \
+  "$recipe" "$seed" "$*" $((t1 - t0)) $((t2 - t1)) "$COMMAND" "$recipe" "$seed" "$*" > "$dest/timing.txt"
 echo "$recipe seed $seed: train $((t1 - t0)) s, eval $((t2 - t1)) s"
