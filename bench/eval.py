@@ -8,6 +8,9 @@ The breakdown runs one worker in this process with timers around render, image r
 the executor's own work (temporal ensemble / chunk queue), physics and the Rerun recording; "other" is the rest
 of the episode's wall time (env and TensorDict plumbing, processor, bookkeeping). The floor is render + policy
 + physics of the same configuration measured ALONE (a loop of each, same sizes); "of floor" is floor / actual.
+"policy after render" times the same policy call when each one follows a render (as in an episode), which
+tells the cost of sharing the caches with the software renderer from the cost of our own plumbing.
+Rollouts use the evaluation's default inference settings (`maeact eval --amp/--channels-last auto`).
 
 Each case builds an UNTRAINED checkpoint of a recipe (real network, statistics from the real episodes), then
 times `maeact.evaluation.evaluate` on full 400-step episodes of transfer cube with temporal ensemble (the costly
@@ -34,6 +37,7 @@ from maeact.config import load_recipe
 from maeact.data.dataset import TaskDatasets
 from maeact.data.hdf5 import EpisodeFileError
 from maeact.evaluation import evaluate
+from maeact.evaluation.driver import inference_settings
 from maeact.modules import build_policy
 
 CASES = (
@@ -88,6 +92,7 @@ def breakdown(ckpt: Path, render: tuple[int, int], episodes: int, record: bool) 
     from maeact.evaluation.rollout import EpisodeJob, RolloutWorker
 
     timers, worker, steps = StepTimers(), RolloutWorker(), 0
+    fast = inference_settings(load_recipe_of(ckpt), "auto", "auto")
     patches = [
         (maeact.envs.sim.Sim, "render", "render"),
         (maeact.envs.sim, "step_physics", "physics"),
@@ -103,19 +108,26 @@ def breakdown(ckpt: Path, render: tuple[int, int], episodes: int, record: bool) 
                 stack.enter_context(timers.around(owner, attr, name))
         start = time.perf_counter()
         for i in range(episodes):
-            job = EpisodeJob(str(ckpt), "transfer_cube", 100000, i, True, render, False, record=record)
+            job = EpisodeJob(str(ckpt), "transfer_cube", 100000, i, True, render, False, record=record, **fast)
             steps += worker.run(job).steps
         wall = time.perf_counter() - start
     ms = {k: 1e3 * v / steps for k, v in timers.seconds.items()}
     ms["ensemble"] = ms.pop("executor", 0.0) - ms.get("policy", 0.0)  # the executor's own share
     ms["other"] = 1e3 * wall / steps - sum(ms.values())
     ms["total"] = 1e3 * wall / steps
-    ms["floor"] = floor_ms(ckpt, render, worker)
+    ms["floor"], ms["policy after render"] = floor_ms(ckpt, render, worker, fast)
     return ms
 
 
-def floor_ms(ckpt: Path, render: tuple[int, int], worker, n: int = 100) -> float:
-    """render + policy + physics of the configuration, each measured alone (ms per control step)."""
+def load_recipe_of(ckpt: Path):
+    from maeact.checkpoint import read_checkpoint, recipe_from_dict
+
+    return recipe_from_dict(read_checkpoint(ckpt)["recipe"])
+
+
+def floor_ms(ckpt: Path, render: tuple[int, int], worker, fast: dict[str, bool], n: int = 100) -> tuple[float, float]:
+    """render + policy + physics of the configuration, each measured alone (ms per control step), and the
+    policy's time when each call follows a render."""
     from tensordict import TensorDict
 
     from maeact.deploy import DeployedPolicy
@@ -123,7 +135,7 @@ def floor_ms(ckpt: Path, render: tuple[int, int], worker, n: int = 100) -> float
     from maeact.envs.assets import step_physics
     from maeact.envs.tasks import get_task
 
-    policy, recipe, processor = worker.policy(str(ckpt))
+    policy, recipe, processor = worker.policy(str(ckpt), fast["channels_last"])
     cameras = tuple(recipe.model.cameras) if recipe.model.observation == "images" else ()
     env = worker.env("transfer_cube", cameras, render, False, None)
     start_state = get_task("transfer_cube").sample_objects(np.random.default_rng(0))
@@ -139,7 +151,7 @@ def floor_ms(ckpt: Path, render: tuple[int, int], worker, n: int = 100) -> float
     for _ in range(n):
         step_physics(sim.physics, ctrl)
     physics_s = time.perf_counter() - t0
-    deployed = DeployedPolicy(policy, recipe, processor, "transfer_cube", temporal_ensemble=True)
+    deployed = DeployedPolicy(policy, recipe, processor, "transfer_cube", temporal_ensemble=True, **fast)
     obs = deployed.policy_input(td)
     obs["is_init"] = torch.tensor([[True]])
     with torch.no_grad():
@@ -147,8 +159,15 @@ def floor_ms(ckpt: Path, render: tuple[int, int], worker, n: int = 100) -> float
         t0 = time.perf_counter()
         for _ in range(n):
             deployed.tap(obs.clone())
-    policy_s = time.perf_counter() - t0
-    return 1e3 * (render_s + physics_s + policy_s) / n
+        policy_s = time.perf_counter() - t0
+        after_render_s = 0.0
+        for _ in range(n):
+            for cam in sim.cameras:
+                sim.render(cam)
+            t0 = time.perf_counter()
+            deployed.tap(obs.clone())
+            after_render_s += time.perf_counter() - t0
+    return 1e3 * (render_s + physics_s + policy_s) / n, 1e3 * after_render_s / n
 
 
 def main() -> None:
@@ -161,8 +180,9 @@ def main() -> None:
     args = parser.parse_args()
     torch.set_num_threads(1)
     parts = ("render", "resize", "policy", "ensemble", "physics", "recording", "other")
-    print(f"| case (1 worker, ms per control step) | {' | '.join(parts)} | total | floor | of floor |")
-    print("| --- |" + " --- |" * (len(parts) + 3))
+    print(f"| case (1 worker, ms per control step) | {' | '.join(parts)} | total | floor | of floor "
+          "| policy after render |")  # fmt: skip
+    print("| --- |" + " --- |" * (len(parts) + 4))
     for name, recipe, render in CASES:
         with tempfile.TemporaryDirectory() as tmp:
             try:
@@ -173,8 +193,8 @@ def main() -> None:
                 continue
             ms = breakdown(ckpt, render, args.episodes, args.record)
             cells = " | ".join(f"{ms.get(p, 0.0):.1f}" for p in parts)
-            print(f"| {name} | {cells} | {ms['total']:.1f} | {ms['floor']:.1f} | {ms['floor'] / ms['total']:.0%} |",
-                  flush=True)  # fmt: skip
+            print(f"| {name} | {cells} | {ms['total']:.1f} | {ms['floor']:.1f} | {ms['floor'] / ms['total']:.0%} "
+                  f"| {ms['policy after render']:.1f} |", flush=True)  # fmt: skip
     if args.breakdown_only:
         return
     print()

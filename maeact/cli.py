@@ -216,7 +216,18 @@ def _add_eval(sub) -> None:
     p.add_argument("--out", type=Path, default=None, help="output folder (default <ckpt folder>/eval)")
     p.add_argument("--render-size", type=_image_size, default=None, help="HxW (default: as the training data)")
     p.add_argument("--max-steps", type=_at_least(1), default=None, help="episode length (default the task's, 400)")
+    p.add_argument(
+        "--amp", choices=["auto", "on", "off"], default="auto", help="bf16 autocast at inference (auto: as train.amp)"
+    )
+    p.add_argument(
+        "--channels-last", choices=["auto", "on", "off"], default="auto", help="channels-last (auto: image policies)"
+    )
     p.set_defaults(func=_run_eval)
+
+
+def _switch(value: str) -> bool | str:
+    """on/off/auto of a command-line switch as `evaluate` takes it."""
+    return {"on": True, "off": False}.get(value, value)
 
 
 def _run_eval(args: argparse.Namespace) -> None:
@@ -235,6 +246,8 @@ def _run_eval(args: argparse.Namespace) -> None:
         max_steps=args.max_steps,
         seed_base=SELECTION_SEED_BASE if args.selection_seeds else EVAL_SEED_BASE,
         shard=args.shard,
+        amp=_switch(args.amp),
+        channels_last=_switch(args.channels_last),
     )
     print(report_markdown(report))
     print(f"results: {report['out']}/eval.json")

@@ -13,23 +13,33 @@ from tensordict import TensorDict, TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 
 from maeact.config import RecipeConfig
+from maeact.fastpath import images_channels_last
 from maeact.keys import ACTION, ACTION_PRED, TASK_PROBS
 from maeact.modules.executors import ChunkExecutor, TemporalEnsemble
 from maeact.processor import PolicyProcessor
 
 
 class PolicyTap(TensorDictModuleBase):
-    """Forwards to the policy and keeps its last outputs (predicted chunk, task probabilities) for logging."""
+    """Forwards to the policy (under bf16 autocast when ``amp``) and keeps its last outputs (predicted chunk, task
+    probabilities) for logging. Outputs leave in fp32 whatever the autocast, so the executors' running sums and
+    the processor's un-normalisation never see bf16."""
 
-    def __init__(self, policy: TensorDictModuleBase):
+    def __init__(self, policy: TensorDictModuleBase, *, amp: bool = False):
         super().__init__()
         self.policy = policy
+        self.amp = amp
         self.in_keys = list(policy.in_keys)
         self.out_keys = list(policy.out_keys)
         self.last: TensorDictBase | None = None
 
     def forward(self, td: TensorDictBase) -> TensorDictBase:
-        out = self.policy(td)
+        if self.amp:
+            device_type = next(self.policy.parameters()).device.type
+            with torch.autocast(device_type, dtype=torch.bfloat16):
+                out = self.policy(td)
+            out = out.apply(lambda x: x.float() if x.dtype == torch.bfloat16 else x)
+        else:
+            out = self.policy(td)
         keep = [k for k in (ACTION_PRED, TASK_PROBS) if k in out.keys(include_nested=True)]
         self.last = out.select(*keep).clone()
         return out
@@ -42,14 +52,26 @@ class DeployedPolicy:
         policy, recipe, processor: from `maeact.checkpoint.load_policy`.
         env_task: the task of the env it runs in (sets where its objects go in the state vector only).
         temporal_ensemble: ACT's temporal ensemble (query every step) instead of chunk-by-chunk execution.
+        amp: bf16 autocast around the network (outputs stay fp32).
+        channels_last: feed images channels-last (give a policy already converted with
+            ``policy.to(memory_format=torch.channels_last)``; `maeact.evaluation` does).
     """
 
     def __init__(
-        self, policy, recipe: RecipeConfig, processor: PolicyProcessor, env_task: str, *, temporal_ensemble: bool
+        self,
+        policy,
+        recipe: RecipeConfig,
+        processor: PolicyProcessor,
+        env_task: str,
+        *,
+        temporal_ensemble: bool,
+        amp: bool = False,
+        channels_last: bool = False,
     ):
         self.recipe, self.processor = recipe, processor
         self.policy = policy
-        self.tap = PolicyTap(policy)
+        self.tap = PolicyTap(policy, amp=amp)
+        self.channels_last = channels_last
         self.executor = TemporalEnsemble(self.tap) if temporal_ensemble else ChunkExecutor(self.tap)
         self.env_task = env_task
         self.device = next(policy.parameters()).device
@@ -77,7 +99,8 @@ class DeployedPolicy:
         return td
 
     def _observation(self, env_td: TensorDictBase) -> TensorDict:
-        return self.processor.observation_for(env_td["observation"], self.env_task, self.belief).to(self.device)
+        td = self.processor.observation_for(env_td["observation"], self.env_task, self.belief).to(self.device)
+        return images_channels_last(td) if self.channels_last else td
 
     @torch.no_grad()
     def act(self, env_td: TensorDictBase, *, first: bool) -> torch.Tensor:

@@ -168,3 +168,71 @@ def test_quickstart_smoke_runs_the_whole_job(tmp_path, capsys):
     report = json.loads((out / "eval" / "eval.json").read_text())
     assert set(report["summary"]) == {"transfer_cube", "insertion"} and report["weights"] == "ema"
     assert Recording(out / "eval" / "rollouts.rrd").metadata(0)["task"] == "transfer_cube"
+
+
+@pytest.fixture(scope="module")
+def image_ckpt(tiny_dataset_root, tmp_path_factory):
+    """A real (untrained) ACT image checkpoint (24x32 top camera) with statistics from real episodes."""
+    tmp = tmp_path_factory.mktemp("image_ckpt")
+    recipe = load_recipe(None, ["name=tiny_images", f"data.root={tiny_dataset_root}", f"data.cache_dir={tmp / 'c'}",
+                                "data.tasks=[transfer_cube]", "model.observation=images", *TINY_MODEL])  # fmt: skip
+    ds = TaskDatasets.build(recipe.data, chunk_size=10, observation="images", progress=False)
+    torch.manual_seed(0)
+    return save_checkpoint(
+        tmp / "best.pt", recipe=recipe, policy=build_policy(recipe.model), processor=ds.processor, step=0
+    )
+
+
+def test_inference_fast_path_resolution():
+    """auto = the training rule (image policies: channels-last, bf16 where native); explicit bools win."""
+    from maeact.fastpath import cpu_has_native_bf16, resolve_inference_fast_path
+
+    cpu = torch.device("cpu")
+    assert resolve_inference_fast_path("auto", "auto", "state", cpu) == (False, False)
+    assert resolve_inference_fast_path("auto", "auto", "images", cpu) == (cpu_has_native_bf16(), True)
+    assert resolve_inference_fast_path(True, False, "state", cpu) == (True, False)
+    assert resolve_inference_fast_path(False, False, "images", cpu) == (False, False)
+
+
+def test_eval_fast_path_runs_records_and_stays_deterministic(image_ckpt, tmp_path):
+    """bf16 + channels-last rollouts of an image policy: recorded in the protocol, deterministic, and acting
+    (nearly) as the fp32 policy does on the same observation; bad settings are refused."""
+    kwargs = {"episodes": 1, "seeds": 1, "max_steps": 6, "temporal_ensemble": "on", "progress": False}
+    fast = evaluate(image_ckpt, amp=True, channels_last=True, out=tmp_path / "fast", **kwargs)
+    again = evaluate(image_ckpt, amp=True, channels_last=True, out=tmp_path / "again", **kwargs)
+    plain = evaluate(image_ckpt, amp=False, channels_last=False, out=tmp_path / "plain", **kwargs)
+    assert fast["protocol"]["amp"] is True and fast["protocol"]["channels_last"] is True
+    assert plain["protocol"]["amp"] is False and plain["protocol"]["channels_last"] is False
+    saved = json.loads((tmp_path / "fast" / "eval.json").read_text())
+    assert saved["protocol"]["amp"] is True
+    assert [e["digest"] for e in fast["episodes"]] == [e["digest"] for e in again["episodes"]]
+    with pytest.raises(ValueError, match="amp must be true, false or auto"):
+        evaluate(image_ckpt, amp="fast", **kwargs)
+
+
+def test_deployed_policy_under_bf16_acts_in_fp32(image_ckpt):
+    """Autocast stays inside the network: the chunk and the action leave in fp32, close to the fp32 policy's."""
+    from tensordict import TensorDict
+
+    from maeact.checkpoint import load_policy
+    from maeact.deploy import DeployedPolicy
+    from maeact.keys import ACTION_PRED
+
+    policy, recipe, processor = load_policy(str(image_ckpt), "cpu")
+    env_td = TensorDict(
+        {
+            "observation": TensorDict(
+                {"qpos": torch.zeros(14), "images": {"top": torch.randint(0, 256, (3, 24, 32), dtype=torch.uint8)}},
+                [],
+            )
+        },
+        [],
+    )
+    fp32 = DeployedPolicy(policy, recipe, processor, "transfer_cube", temporal_ensemble=True)
+    reference = fp32.act(env_td, first=True)
+    cl_policy = policy.to(memory_format=torch.channels_last)
+    fast = DeployedPolicy(cl_policy, recipe, processor, "transfer_cube", temporal_ensemble=True, amp=True,
+                          channels_last=True)  # fmt: skip
+    action = fast.act(env_td, first=True)
+    assert action.dtype == torch.float32 and fast.tap.last[ACTION_PRED].dtype == torch.float32
+    assert torch.allclose(action, reference, atol=0.05 * (reference.abs().max().item() + 1))

@@ -16,8 +16,8 @@ import torch.multiprocessing as mp
 from maeact.checkpoint import CheckpointError, read_checkpoint
 from maeact.cli import run_train_cli
 from maeact.config import RecipeConfig, RecipeError, load_recipe
+from maeact.fastpath import cpu_has_native_bf16, resolve_amp
 from maeact.training import DistContext, RunFolderError, total_steps, train
-from maeact.training.fastpath import cpu_has_native_bf16, resolve_amp
 from maeact.training.hooks import truncate_scalars
 
 from .conftest import TINY_MAE_ACT

@@ -45,8 +45,14 @@ def evaluate(
     progress: bool = True,
     seed_base: int = EVAL_SEED_BASE,
     shard: tuple[int, int] | None = None,
+    amp: bool | str = "auto",
+    channels_last: bool | str = "auto",
 ) -> dict:
     """Evaluate a checkpoint; writes ``eval.json`` and ``table.md`` (and ``rollouts.rrd`` with ``record``).
+
+    ``amp`` / ``channels_last``: bf16 autocast and channels-last at inference, true/false or ``auto``
+    (`maeact.fastpath.resolve_inference_fast_path`: as `train.amp` / `train.channels_last`); what
+    they resolved to is in ``eval.json``'s protocol.
 
     For a policy with a task prototype, ``eval.json`` also holds its confusion matrix (``confusion``: true task x
     believed task, counted over control steps, per mode) and ``table.md`` shows it below the results table.
@@ -76,6 +82,7 @@ def evaluate(
         raise ValueError(f"at most {SEED_STRIDE - 1} episodes per seed (seed groups are {SEED_STRIDE} apart)")
     out = Path(out) if out else Path(ckpt).parent / "eval"
     seed_list = eval_seeds(seeds, seed_base)
+    fast = inference_settings(recipe, amp, channels_last)
     jobs = []
     for task in tasks:
         size, shade = processor.render_settings(task)
@@ -85,7 +92,7 @@ def evaluate(
             for s in seed_list:
                 for i in range(episodes):
                     rec = te == modes[0] and s == seed_list[0] and i < record
-                    jobs.append(EpisodeJob(ckpt, task, s, i, te, tuple(size), shade, max_steps, rec))
+                    jobs.append(EpisodeJob(ckpt, task, s, i, te, tuple(size), shade, max_steps, rec, **fast))
     if shard is not None:
         index, count = shard
         if not 0 <= index < count:
@@ -93,6 +100,7 @@ def evaluate(
         jobs = jobs[index::count]
     results = _run(jobs, workers, progress)
     report = build_report(ckpt, payload, recipe, tasks, modes, seed_list, episodes, results, max_steps)
+    report["protocol"] |= fast
     del payload
     if shard is not None:
         report["shard"] = list(shard)
@@ -126,9 +134,29 @@ def _run(jobs: list[EpisodeJob], workers: int, progress: bool) -> list[EpisodeRe
     return results
 
 
-def record_episode(ckpt: str | Path, episode: dict, path: str | Path, *, max_steps: int | None = None) -> Path:
+def inference_settings(recipe, amp: bool | str, channels_last: bool | str) -> dict[str, bool]:
+    """``{"amp": ..., "channels_last": ...}`` of this machine's rollouts of `recipe`'s policy (CPU workers)."""
+    from maeact.fastpath import resolve_inference_fast_path
+
+    for name, value in (("amp", amp), ("channels_last", channels_last)):
+        if not isinstance(value, bool) and value != "auto":
+            raise ValueError(f"{name} must be true, false or auto, got {value!r}")
+    resolved = resolve_inference_fast_path(amp, channels_last, recipe.model.observation, torch.device("cpu"))
+    return dict(zip(("amp", "channels_last"), resolved, strict=True))
+
+
+def record_episode(
+    ckpt: str | Path,
+    episode: dict,
+    path: str | Path,
+    *,
+    max_steps: int | None = None,
+    amp: bool | str = "auto",
+    channels_last: bool | str = "auto",
+) -> Path:
     """Re-run one episode of an eval.json (``episodes[k]``) with recording on: rollouts are deterministic, so it
-    is the same episode, now in a Rerun recording at ``path``."""
+    is the same episode, now in a Rerun recording at ``path`` (give the evaluation's ``amp`` / ``channels_last``
+    when they were not ``auto``)."""
     from maeact.checkpoint import read_checkpoint, recipe_from_dict
     from maeact.processor import PolicyProcessor
 
@@ -136,7 +164,8 @@ def record_episode(ckpt: str | Path, episode: dict, path: str | Path, *, max_ste
     recipe = recipe_from_dict(payload["recipe"])
     size, shadows = PolicyProcessor.from_state_dict(payload["processor"]).render_settings(episode["task"])
     job = EpisodeJob(str(ckpt), episode["task"], episode["seed"], episode["episode"], episode["temporal_ensemble"],
-                     tuple(size), shadows, max_steps, record=True)  # fmt: skip
+                     tuple(size), shadows, max_steps, record=True,
+                     **inference_settings(recipe, amp, channels_last))  # fmt: skip
     result = _run([job], workers=1, progress=False)[0]
     if result.digest != episode["digest"]:
         raise RuntimeError(f"re-running episode {episode['episode']} of seed {episode['seed']} gave another "

@@ -43,6 +43,10 @@ class EpisodeJob:
     shadows: bool
     max_steps: int | None = None
     record: bool = False
+    amp: bool = False
+    """bf16 autocast around the network (resolved by `maeact.fastpath.resolve_inference_fast_path`)."""
+    channels_last: bool = False
+    """The backbone and the images channels-last."""
 
 
 @dataclass
@@ -76,14 +80,17 @@ class RolloutWorker:
         self._policy: tuple | None = None
         self._envs: dict[tuple, object] = {}
 
-    def policy(self, ckpt: str) -> tuple:
+    def policy(self, ckpt: str, channels_last: bool = False) -> tuple:
         """``(policy, recipe, processor)`` of ``ckpt``, reloaded when the file changes (the trainer's periodic
         selection rollouts write a new snapshot each time); only the latest is kept."""
-        key = f"{ckpt}:{Path(ckpt).stat().st_mtime_ns}"
+        key = f"{ckpt}:{Path(ckpt).stat().st_mtime_ns}:{channels_last}"
         if key != self._policy_key:
             from maeact.checkpoint import load_policy
 
-            self._policy, self._policy_key = load_policy(ckpt, "cpu"), key
+            policy, recipe, processor = load_policy(ckpt, "cpu")
+            if channels_last:
+                policy = policy.to(memory_format=torch.channels_last)
+            self._policy, self._policy_key = (policy, recipe, processor), key
         assert self._policy is not None
         return self._policy
 
@@ -109,12 +116,13 @@ class RolloutWorker:
         from maeact.deploy import DeployedPolicy
         from maeact.envs.aloha import INIT_ENV_STATE_KEY
 
-        policy, recipe, processor = self.policy(job.ckpt)
+        policy, recipe, processor = self.policy(job.ckpt, job.channels_last)
         cameras = tuple(recipe.model.cameras) if recipe.model.observation == "images" else ()
         if job.record and not cameras:
             cameras = ("top",)
         env = self.env(job.task, cameras, job.render_size, job.shadows, job.max_steps)
-        deployed = DeployedPolicy(policy, recipe, processor, job.task, temporal_ensemble=job.temporal_ensemble)
+        deployed = DeployedPolicy(policy, recipe, processor, job.task, temporal_ensemble=job.temporal_ensemble,
+                                  amp=job.amp, channels_last=job.channels_last)  # fmt: skip
         start = get_task(job.task).sample_objects(np.random.default_rng(job.seed + job.episode))
         td = env.reset(TensorDict({INIT_ENV_STATE_KEY: torch.as_tensor(start)}, []))
         tasks = list(recipe.data.tasks)

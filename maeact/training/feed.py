@@ -18,6 +18,7 @@ import torch
 from tensordict import TensorDictBase
 
 from maeact.data.dataset import TaskDatasets
+from maeact.fastpath import images_channels_last
 
 
 class DatasetFeed:
@@ -70,11 +71,7 @@ class DatasetFeed:
     def place(self, batch: TensorDictBase) -> TensorDictBase:
         """Move a batch where the model is, in the model's image memory format."""
         batch = batch.to(self.device, non_blocking=self.device.type == "cuda")
-        if self.channels_last and ("observation", "images") in batch.keys(True):
-            images = batch["observation", "images"]
-            for cam in list(images.keys()):
-                images[cam] = images[cam].contiguous(memory_format=torch.channels_last)
-        return batch
+        return images_channels_last(batch) if self.channels_last else batch
 
     # -- what the Trainer calls on a collector -----------------------------------------------------------------
     def set_seed(self, seed: int, static_seed: bool = False) -> int:

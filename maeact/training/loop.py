@@ -29,11 +29,11 @@ from maeact.checkpoint import (
 from maeact.config import RecipeConfig, TrainConfig, to_dict, to_yaml
 from maeact.data.atomic import write_atomic
 from maeact.data.dataset import TaskDatasets
+from maeact.fastpath import resolve_fast_path
 from maeact.losses import MAEACTLoss, build_loss
 from maeact.modules import build_policy
 from maeact.training.dist import DistContext
 from maeact.training.ema import EMAWeights
-from maeact.training.fastpath import resolve_fast_path
 from maeact.training.feed import DatasetFeed
 from maeact.training.hooks import (
     EvaluateRollouts,

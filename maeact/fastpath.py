@@ -9,6 +9,10 @@ state-only result of this project (the CPU studies) was measured in fp32, so ``a
 channels-last memory format serves the convolutions, so ``auto`` turns it on for image policies. An explicit
 true/false always wins. `resolve_fast_path` writes the decision into the recipe before the run folder's
 config.yaml is written, so the record says what ran.
+
+Evaluation follows the same rule at batch 1 (:func:`resolve_inference_fast_path`, `bench/inference.py`): bf16
++ channels-last takes the reference policy's query from ~750 to ~270 ms on this CPU and costs the 60x80 mini
+nothing.
 """
 
 from __future__ import annotations
@@ -18,6 +22,7 @@ import logging
 from pathlib import Path
 
 import torch
+from tensordict import TensorDictBase
 
 from maeact.config import RecipeConfig
 
@@ -71,3 +76,19 @@ def resolve_fast_path(recipe: RecipeConfig, device: torch.device) -> RecipeConfi
         log.info("fast path (%s policy on %s): amp=%s, channels_last=%s", observation, device.type, amp, channels_last)
     cfg.amp, cfg.channels_last = amp, channels_last
     return recipe
+
+
+def resolve_inference_fast_path(
+    amp: bool | str, channels_last: bool | str, observation: str, device: torch.device
+) -> tuple[bool, bool]:
+    """``(amp, channels_last)`` of batch-1 rollouts: explicit bools win, ``auto`` as in training."""
+    return resolve_amp(amp, observation, device), resolve_channels_last(channels_last, observation)
+
+
+def images_channels_last(td: TensorDictBase) -> TensorDictBase:
+    """Lay every camera's images out channels-last, in place (the memory format of a converted backbone)."""
+    if ("observation", "images") in td.keys(include_nested=True):
+        images = td["observation", "images"]
+        for cam in list(images.keys()):
+            images[cam] = images[cam].contiguous(memory_format=torch.channels_last)
+    return td
