@@ -94,7 +94,9 @@ def test_round_trip_is_exact_for_arrays_and_close_for_images(tiny_cube, exported
     # Resumable: a second run skips what is there; a deleted file comes back identical.
     first = (out / "episode_1.hdf5").read_bytes()
     (out / "episode_1.hdf5").unlink()
+    kept = (out / "episode_0.hdf5").stat().st_mtime_ns
     import_lerobot(exported, "transfer_cube", out, progress=False)
+    assert (out / "episode_0.hdf5").stat().st_mtime_ns == kept  # already imported: not rewritten
     assert (
         read_episode(out / "episode_1.hdf5").qpos.tobytes() == read_episode(tiny_cube / "episode_1.hdf5").qpos.tobytes()
     )

@@ -70,12 +70,12 @@ def import_lerobot(
     if not selected:
         raise LeRobotFormatError(f"{plan.source.root}: no episodes to import")
     out = Path(out)
-    _check_out(out, plan.source.root)
+    existing = _existing_imports(out, plan.source.root)
     reader = _EpisodeReader(av, pq, plan)
     with progress_bar(len(selected), f"import {task}", "episode", progress) as bar:
         for i, row in enumerate(selected):
             path = episode_path(out, i)
-            if not (path.is_file() and _already_imported(path, plan.source.root, row["episode_index"])):
+            if existing.get(path) != row["episode_index"]:
                 write_episode(path, reader.episode(row))
             bar.update(1)
     write_json(out / "meta.json", plan.meta(len(selected)))
@@ -280,24 +280,22 @@ def _decode_images(cells: Sequence[dict]) -> np.ndarray:
     return np.stack([np.asarray(Image.open(io.BytesIO(cell["bytes"])).convert("RGB")) for cell in cells])
 
 
-def _check_out(out: Path, source_root: Path) -> None:
-    """`out` may hold only episodes imported from the same dataset (an interrupted import resumes)."""
+def _existing_imports(out: Path, source_root: Path) -> dict[Path, int]:
+    """The readable episodes already in `out` and the source episode each holds (an interrupted import resumes
+    and skips them). `out` may hold only episodes imported from the same dataset: anything else is refused."""
+    found: dict[Path, int] = {}
     if not out.is_dir():
-        return
+        return found
+    root = str(source_root.resolve())
     for path in list_episodes(out):
         try:
             attrs = read_episode(path, load_images=False).attrs
         except EpisodeFileError:
             continue  # a broken file is rewritten
-        if attrs.get("lerobot_root") != str(source_root.resolve()):
+        if attrs.get("lerobot_root") != root:
             raise ValueError(
                 f"{out} already holds episodes not imported from {source_root}; choose another --out or remove them"
             )
-
-
-def _already_imported(path: Path, source_root: Path, index: int) -> bool:
-    try:
-        attrs = read_episode(path, load_images=False).attrs
-    except EpisodeFileError:
-        return False
-    return attrs.get("lerobot_root") == str(source_root.resolve()) and attrs.get("lerobot_episode") == index
+        if "lerobot_episode" in attrs:
+            found[path] = int(attrs["lerobot_episode"])
+    return found
