@@ -1,0 +1,60 @@
+#!/usr/bin/env bash
+# Does the fast path learn the same as fp32 (issue 11)? One image mini row trained twice from the same seed,
+# fp32 (train.amp=false train.channels_last=false) and with the defaults (auto: bf16 + channels-last on a CPU
+# with AMX-BF16 / AVX512-BF16), each evaluated on the reported seeds with its own default inference settings
+# (the fp32 run in fp32, the fast run with the evaluation fast path), then the overlay figure and the success
+# table with Wilson 95% intervals:
+#
+#   bash scripts/fastpath_equivalence.sh            # ~2 h on a 2-core CPU: collect, train x 2, eval x 2
+#
+# Environment knobs (defaults are the study's): EPISODES (demonstrations, 50), STEPS (train.steps, 2000),
+# EVAL_EPISODES (per evaluation seed, 50; 2 seeds), EVAL_EVERY (selection rollouts, 500), OUT
+# (results/fastpath), RUNS (runs/fastpath), DATA (data/images: top-camera episodes, kept apart from the
+# state-only data/ of the studies), IMAGE_SIZE (collection, 480x640), MAX_STEPS (episode length of every
+# rollout, default the task's 400). Resumable: rerun to continue (collection, training and evaluation skip
+# what is done). A smoke run of the whole script in a few minutes:
+#   EPISODES=2 STEPS=4 EVAL_EPISODES=1 EVAL_EVERY=2 IMAGE_SIZE=48x64 MAX_STEPS=8 OUT=/tmp/fp RUNS=/tmp/fp/runs \
+#     DATA=/tmp/fp/data bash scripts/fastpath_equivalence.sh
+set -euo pipefail
+cd "$(dirname "$0")/.."
+BIN=.venv/bin
+EPISODES=${EPISODES:-50}
+STEPS=${STEPS:-2000}
+EVAL_EPISODES=${EVAL_EPISODES:-50}
+EVAL_EVERY=${EVAL_EVERY:-500}
+OUT=${OUT:-results/fastpath}
+RUNS=${RUNS:-runs/fastpath}
+DATA=${DATA:-data/images}
+IMAGE_SIZE=${IMAGE_SIZE:-480x640}
+MAX_STEPS=${MAX_STEPS:-}
+train_steps=(); eval_steps=()
+if [ -n "$MAX_STEPS" ]; then train_steps=(train.eval_max_steps="$MAX_STEPS"); eval_steps=(--max-steps "$MAX_STEPS"); fi
+RECIPE=mini/act_separate_transfer_cube_images
+mkdir -p "$OUT"
+log() { echo "[$(date +%H:%M:%S)] $*" | tee -a "$OUT/timing.txt"; }
+
+folder="$DATA/sim_transfer_cube_scripted"
+log "collect $EPISODES episodes into $folder (skips those already there)"
+$BIN/maeact collect --task transfer_cube --episodes "$EPISODES" --out "$folder" --image-size "$IMAGE_SIZE"
+
+train_and_eval() {  # <name> "<eval flags>" [train overrides...]
+  local name=$1 eval_flags=$2; shift 2
+  local run="$RUNS/$name"
+  local resume=false; [ -f "$run/last.pt" ] && resume=true
+  log "train $name ($*)"
+  OMP_NUM_THREADS=1 $BIN/maeact train recipe=$RECIPE out="$run" data.root="$DATA" train.steps="$STEPS" \
+    train.eval_every="$EVAL_EVERY" train.seed=0 resume=$resume "${train_steps[@]}" "$@"
+  if [ ! -f "$run/eval/eval.json" ]; then
+    log "evaluate $name"
+    # shellcheck disable=SC2086
+    $BIN/maeact eval --ckpt "$run/last.pt" --episodes "$EVAL_EPISODES" --seeds 2 --temporal-ensemble both \
+      --workers 1 --out "$run/eval" "${eval_steps[@]}" $eval_flags
+  fi
+  mkdir -p "$OUT/$name"
+  cp "$run/config.yaml" "$run/eval/eval.json" "$run/eval/table.md" "$OUT/$name/"
+  rm -rf "$OUT/$name/metrics"; cp -r "$run/metrics/scalars" "$OUT/$name/metrics"
+}
+train_and_eval fp32 "--amp off --channels-last off" train.amp=false train.channels_last=false
+train_and_eval fast ""
+$BIN/python viz/fastpath.py "$OUT/fp32" "$OUT/fast" --out "$OUT"
+log "done: $OUT/fastpath.md, $OUT/curves.png"
