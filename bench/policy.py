@@ -24,7 +24,9 @@ import torch
 from tensordict import TensorDict
 from tensordict.nn import TensorDictSequential
 
-from maeact.modules import ModelConfig, build_policy, parameter_groups, parameter_table
+from maeact.config import TrainConfig
+from maeact.modules import ModelConfig, build_policy, parameter_table
+from maeact.training.stepper import build_optimizer
 
 
 @dataclass
@@ -73,8 +75,14 @@ def timed(fn: Callable[[], None], iters: int, warmup: int, device: str) -> float
 
 
 def train_step_fn(policy: TensorDictSequential, data: TensorDict, amp: bool = False) -> Callable[[], None]:
-    """One optimiser step (forward + L1 + 10 KL + backward + AdamW), under bf16 autocast when ``amp``."""
-    optimizer = torch.optim.AdamW(parameter_groups(policy, lr=1e-5, backbone_lr=1e-5), weight_decay=1e-4)
+    """One optimiser step (forward + L1 + 10 KL + backward + AdamW), under bf16 autocast when ``amp``.
+
+    The optimiser is the trainer's own (`build_optimizer`: AdamW, two parameter groups, the fused kernel), so
+    the step is what ``maeact train`` runs; the fused update alone is ~5x faster than torch's default
+    ``foreach`` one at these sizes on this CPU."""
+    cfg = TrainConfig(lr=1e-5, lr_backbone=1e-5, weight_decay=1e-4)
+    device = data.device if data.device is not None else torch.device("cpu")
+    optimizer = build_optimizer(policy, cfg, torch.device(device))
     valid = (~data["action_is_pad"]).unsqueeze(-1).float()
     device_type = data.device.type if data.device is not None else "cpu"
 
