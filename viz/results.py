@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import textwrap
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -297,11 +298,14 @@ def plot_success(
     for ax in axes:  # room above the tallest error bar for its value label
         ax.set_ylim(0.0, 1.15 if metric == "success" else 1.15 * top or 1.0)
     what = "success rate" if metric == "success" else "reward"
-    fig.suptitle(f"{what}: ours (solid) vs the paper (hatched, Table 3); mean ± std over seeds", fontsize=11)
+    title = textwrap.wrap(f"{what}: ours (solid) vs the paper (hatched, Table 3); mean ± std over seeds",
+                          width=int(12 * fig.get_figwidth()))  # ~12 characters an inch at 11 pt  # fmt: skip
+    fig.suptitle("\n".join(title), fontsize=11)
+    below_title = 0.965 - 0.025 * (len(title) - 1)
     ncol = min(len(handles), max(4, int(fig.get_figwidth() / 1.7)))  # one line where the figure is wide enough
-    fig.legend(handles=handles, loc="upper center", ncol=ncol, fontsize=8, bbox_to_anchor=(0.5, 0.965))
+    fig.legend(handles=handles, loc="upper center", ncol=ncol, fontsize=8, bbox_to_anchor=(0.5, below_title))
     legend_lines = math.ceil(len(handles) / ncol)
-    fig.tight_layout(rect=(0.0, 0.0, 1.0, 0.93 - 0.025 * (legend_lines - 1)))
+    fig.tight_layout(rect=(0.0, 0.0, 1.0, below_title - 0.035 - 0.025 * (legend_lines - 1)))
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=dpi)
