@@ -28,14 +28,14 @@ class PolicyTap(TensorDictModuleBase):
         super().__init__()
         self.policy = policy
         self.amp = amp
+        self.device_type = next(policy.parameters()).device.type
         self.in_keys = list(policy.in_keys)
         self.out_keys = list(policy.out_keys)
         self.last: TensorDictBase | None = None
 
     def forward(self, td: TensorDictBase) -> TensorDictBase:
         if self.amp:
-            device_type = next(self.policy.parameters()).device.type
-            with torch.autocast(device_type, dtype=torch.bfloat16):
+            with torch.autocast(self.device_type, dtype=torch.bfloat16):
                 out = self.policy(td)
             out = out.apply(lambda x: x.float() if x.dtype == torch.bfloat16 else x)
         else:
