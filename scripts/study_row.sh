@@ -10,6 +10,9 @@
 #    2 seeds = 100 episodes per task, with and without temporal ensemble;
 # 3. copies eval.json, table.md, config.yaml, the metrics CSVs (training, validation and selection-rollout
 #    curves) and the wall times into results/cpu-study-2/<recipe name>/seed<k>/ (no checkpoints in git).
+# With ALSO_LAST=1 it also evaluates last.pt (temporal ensemble, the same 100 episodes) into .../seed<k>/last/:
+# what the run's final weights do, beside what the selection picked. Rerunning a finished row skips training
+# and any evaluation already newer than its checkpoint.
 #
 # Another study reuses it through the environment: OUT (results root, default results/cpu-study-2), RUNS (run
 # root, default runs/cpu-study-2), COMMAND (how timing.txt names the command, default this script).
@@ -29,11 +32,21 @@ t0=$(date +%s)
 resume=false; [ -f "$run/last.pt" ] && resume=true
 $BIN/maeact train recipe="$recipe" out="$run" train.seed="$seed" train.num_threads=1 resume=$resume "$@"
 t1=$(date +%s)
-$BIN/maeact eval --ckpt "$run/best_success.pt" --episodes 50 --seeds 2 --temporal-ensemble both --workers 1 \
-  --out "$run/eval"
-t2=$(date +%s)
+if [ ! "$run/eval/eval.json" -nt "$run/best_success.pt" ]; then
+  $BIN/maeact eval --ckpt "$run/best_success.pt" --episodes 50 --seeds 2 --temporal-ensemble both --workers 1 \
+    --out "$run/eval"
+  t2=$(date +%s)
+  printf 'recipe %s\nseed %s\noverrides %s\ntrain_s %d\neval_s %d\ncommand %s %s %s %s\n' \
+    "$recipe" "$seed" "$*" $((t1 - t0)) $((t2 - t1)) "$COMMAND" "$recipe" "$seed" "$*" > "$dest/timing.txt"
+  echo "$recipe seed $seed: train $((t1 - t0)) s, eval $((t2 - t1)) s"
+fi
 cp "$run/eval/eval.json" "$run/eval/table.md" "$run/config.yaml" "$dest/"
+if [ -n "${ALSO_LAST:-}" ] && [ ! "$run/eval_last/eval.json" -nt "$run/last.pt" ]; then
+  t2=$(date +%s)
+  $BIN/maeact eval --ckpt "$run/last.pt" --episodes 50 --seeds 2 --temporal-ensemble on --workers 1 \
+    --out "$run/eval_last"
+  printf 'eval_last_s %d\ncommand ALSO_LAST=1 %s %s %s %s\n' $(($(date +%s) - t2)) "$COMMAND" "$recipe" "$seed" "$*" \
+    > "$dest/timing_last.txt"
+fi
+if [ -f "$run/eval_last/eval.json" ]; then mkdir -p "$dest/last"; cp "$run/eval_last/"{eval.json,table.md} "$dest/last/"; fi
 rm -rf "$dest/metrics"; cp -r "$run/metrics/scalars" "$dest/metrics"
-printf 'recipe %s\nseed %s\noverrides %s\ntrain_s %d\neval_s %d\ncommand %s %s %s %s\n' \
-  "$recipe" "$seed" "$*" $((t1 - t0)) $((t2 - t1)) "$COMMAND" "$recipe" "$seed" "$*" > "$dest/timing.txt"
-echo "$recipe seed $seed: train $((t1 - t0)) s, eval $((t2 - t1)) s"

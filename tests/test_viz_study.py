@@ -80,3 +80,20 @@ def test_six_task_study_merges_one_run_per_task_and_draws_a_panel_per_task(tmp_p
     assert accuracy.count("0.62 ± 0.12") == 6 and accuracy.count("| - ") == 6  # TE only in these reports
     assert "mean over 2 training seed(s)" in text
     assert "| Cube to Bin | 0.38 | 0.00 | 0.00 | 0.00 | 0.00 | **0.62** |" in text  # row i: (i + 1) % 6 confused
+
+
+def test_last_checkpoint_evaluations_are_their_own_rows(tmp_path):
+    """seed<k>/last/eval.json (ALSO_LAST=1) is the row <row>@last: its own cells, no curves, w/ TE only."""
+    _run(tmp_path, "act_unified_d256_long", 0, {"insertion": 0.3, "transfer_cube": 0.9},
+         {"insertion": [0.1, 0.3], "transfer_cube": [0.9, 0.9]})  # fmt: skip
+    last = tmp_path / "act_unified_d256_long" / "seed0" / "last"
+    last.mkdir()
+    summary = {t: {"te": _mode(v)} for t, v in {"insertion": 0.0, "transfer_cube": 1.0}.items()}
+    (last / "eval.json").write_text(json.dumps({"summary": summary, "checkpoint_step": 12000}))
+    rows = study.load_study(tmp_path)
+    assert sorted(rows) == ["act_unified_d256_long", "act_unified_d256_long@last"]
+    assert all(not run.curves["insertion"] for run in rows["act_unified_d256_long@last"].runs["insertion"])
+    table = study.study_table(rows, ["insertion", "transfer_cube"])
+    line = next(x for x in table.splitlines() if x.startswith("| act_unified_d256_long@last"))
+    assert "| 0 (12000) |" in line and "**0.00 ± 0.00**" in line and "| - |" in line  # no w/o TE cells
+    study.curves_figure(rows, ["insertion", "transfer_cube"])  # the @last row draws nothing, and does not fail

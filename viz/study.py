@@ -81,16 +81,22 @@ def _curve(path: Path) -> list[tuple[int, float]]:
 
 
 def load_study(folder: Path) -> dict[str, Row]:
+    """Every ``<row>/seed<k>/eval.json`` (the selected checkpoint), and every ``<row>/seed<k>/last/eval.json``
+    (the run's last.pt, `scripts/study_row.sh` with ALSO_LAST=1) as the row ``<row>@last`` (no curves: they
+    are the selected row's)."""
     rows: dict[str, Row] = {}
-    for report_path in sorted(folder.glob("*/seed*/eval.json")):
-        run_dir = report_path.parent
+    reports = sorted(folder.glob("*/seed*/eval.json")) + sorted(folder.glob("*/seed*/last/eval.json"))
+    for report_path in reports:
+        last = report_path.parent.name == "last"
+        run_dir = report_path.parent.parent if last else report_path.parent
         report = json.loads(report_path.read_text())
         row_name, own = _row_and_task(run_dir.parent.name, report)
+        row_name += "@last" if last else ""
         seed = int(run_dir.name.removeprefix("seed"))
         curves = {}
         for task in own:
             path = run_dir / "metrics" / "eval" / f"success_{task}.csv"
-            curves[task] = _curve(path) if path.is_file() else []
+            curves[task] = _curve(path) if path.is_file() and not last else []
         summary = {t: report["summary"][t] for t in own}
         run = Run(seed, summary, curves, report.get("checkpoint_step"), report.get("confusion"))
         row = rows.setdefault(row_name, Row(row_name))
