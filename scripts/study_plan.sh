@@ -4,16 +4,22 @@
 #   bash scripts/study_plan.sh           # prints the plan
 #   bash scripts/study_plan.sh run       # runs it (two queues side by side; resumable: rerun to continue)
 #
-# Done so far (results/cpu-study-2/README.md): the D 256 core rows, 3 training seeds each.
+# Done so far (results/cpu-study-2/README.md): the D 256 core rows, 3 training seeds each; the teacher-selection
+# screen; the 12000-step screens (seed 0) of unified ACT (insertion collapses to 0.0 from step 5000) and MAE-ACT
+# (keeps 0.2-0.4). Next: replicate those two (seeds 1, 2) with separate ACT at the same length, then the screens.
+# Every row also evaluates last.pt when the selection picked an earlier step (ALSO_LAST=1).
 set -euo pipefail
 cd "$(dirname "$0")/.."
+export ALSO_LAST=1
 QUEUE_A=(
-  "study/mae_act_ukh_d256_long 0"                                                         # H2 first: the unified curves still rise at 3000
+  "study/mae_act_ukh_d256_long 1" "study/act_separate_insertion_d256_long 0"              # H2 replication
+  "study/mae_act_ukh_d256_long 2"
   "study/act_unified_d256_pcgrad 0" "study/mae_act_ukh_d256_free_bits 0"                  # H3, H5 screens
   "study/act_unified_d128 0" "study/mae_act_ukh_d128 0"                                   # H1 at D 128
 )
 QUEUE_B=(
-  "study/act_unified_d256_long 0" "study/act_separate_insertion_d256_long 0"              # H2
+  "study/act_unified_d256_long 1" "study/act_separate_transfer_cube_d256_long 0"          # H2 replication
+  "study/act_unified_d256_long 2"
   "study/act_unified_d256_presence 0"                                                     # H4 screen
   "study/act_separate_insertion_d128 0" "study/act_separate_transfer_cube_d128 0"          # H1 at D 128
   "study/mae_act_ukh_d256_pcgrad 0"                                                       # H3

@@ -10,8 +10,8 @@
 #    2 seeds = 100 episodes per task, with and without temporal ensemble;
 # 3. copies eval.json, table.md, config.yaml, the metrics CSVs (training, validation and selection-rollout
 #    curves) and the wall times into results/cpu-study-2/<recipe name>/seed<k>/ (no checkpoints in git).
-# With ALSO_LAST=1 it also evaluates last.pt (temporal ensemble, the same 100 episodes) into .../seed<k>/last/:
-# what the run's final weights do, beside what the selection picked. Rerunning a finished row skips training
+# With ALSO_LAST=1 it also evaluates last.pt (temporal ensemble, the same 100 episodes) into .../seed<k>/last/
+# when the selection picked an earlier step: what the run's final weights do, beside what the selection picked. Rerunning a finished row skips training
 # and any evaluation already newer than its checkpoint.
 #
 # Another study reuses it through the environment: OUT (results root, default results/cpu-study-2), RUNS (run
@@ -41,7 +41,9 @@ if [ ! "$run/eval/eval.json" -nt "$run/best_success.pt" ]; then
   echo "$recipe seed $seed: train $((t1 - t0)) s, eval $((t2 - t1)) s"
 fi
 cp "$run/eval/eval.json" "$run/eval/table.md" "$run/config.yaml" "$dest/"
-if [ -n "${ALSO_LAST:-}" ] && [ ! "$run/eval_last/eval.json" -nt "$run/last.pt" ]; then
+step_of() { $BIN/python -c "from maeact.checkpoint import read_checkpoint as r; print(r('$1')['step'])"; }
+if [ -n "${ALSO_LAST:-}" ] && [ ! "$run/eval_last/eval.json" -nt "$run/last.pt" ] \
+  && [ "$(step_of "$run/last.pt")" != "$(step_of "$run/best_success.pt")" ]; then
   t2=$(date +%s)
   $BIN/maeact eval --ckpt "$run/last.pt" --episodes 50 --seeds 2 --temporal-ensemble on --workers 1 \
     --out "$run/eval_last"
