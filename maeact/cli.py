@@ -217,7 +217,7 @@ def _add_eval(sub) -> None:
     p.add_argument("--render-size", type=_image_size, default=None, help="HxW (default: as the training data)")
     p.add_argument("--max-steps", type=_at_least(1), default=None, help="episode length (default the task's, 400)")
     p.add_argument(
-        "--amp", choices=["auto", "on", "off"], default="auto", help="bf16 autocast at inference (auto: as train.amp)"
+        "--amp", choices=["auto", "on", "off"], default="auto", help="bf16 at inference (auto: large images)"
     )
     p.add_argument(
         "--channels-last", choices=["auto", "on", "off"], default="auto", help="channels-last (auto: image policies)"

@@ -10,9 +10,11 @@ channels-last memory format serves the convolutions, so ``auto`` turns it on for
 true/false always wins. `resolve_fast_path` writes the decision into the recipe before the run folder's
 config.yaml is written, so the record says what ran.
 
-Evaluation follows the same rule at batch 1 (:func:`resolve_inference_fast_path`, `bench/inference.py`): bf16
-+ channels-last takes the reference policy's query from ~750 to ~270 ms on this CPU and costs the 60x80 mini
-nothing.
+Evaluation queries at batch 1, where small images make bf16 a loss on a CPU (:func:`resolve_inference_fast_path`,
+`bench/inference.py`, 1 thread, ms per query, fp32 / fp32 + channels-last / bf16 / bf16 + channels-last):
+60x80 mini 14.7 / 12.7 / 22.6 / 19.8; 120x160 at D 256 29.0 / 26.1 / 30.5 / 27.5; the reference 480x640
+335.7 / 311.3 / 215.4 / 154.5. So ``auto`` at inference is channels-last for image policies, plus bf16 on CUDA
+and, on a native-bf16 CPU, for images of at least :data:`BF16_CPU_MIN_PIXELS`.
 """
 
 from __future__ import annotations
@@ -78,11 +80,28 @@ def resolve_fast_path(recipe: RecipeConfig, device: torch.device) -> RecipeConfi
     return recipe
 
 
+BF16_CPU_MIN_PIXELS = 240 * 320
+"""Smallest policy input (H x W) for which batch-1 bf16 is chosen on a CPU: measured a loss at 120x160 and a
+2x gain at 480x640; the crossover in between is not measured, this is its geometric middle."""
+
+
 def resolve_inference_fast_path(
-    amp: bool | str, channels_last: bool | str, observation: str, device: torch.device
+    amp: bool | str,
+    channels_last: bool | str,
+    observation: str,
+    device: torch.device,
+    image_size: tuple[int, int] | None = None,
 ) -> tuple[bool, bool]:
-    """``(amp, channels_last)`` of batch-1 rollouts: explicit bools win, ``auto`` as in training."""
-    return resolve_amp(amp, observation, device), resolve_channels_last(channels_last, observation)
+    """``(amp, channels_last)`` of batch-1 rollouts; explicit bools win. ``image_size``: the policy's input H x W
+    (None: the full 480x640 frame)."""
+    if isinstance(amp, str):
+        h, w = image_size or (480, 640)
+        amp = (
+            observation == "images"
+            and has_fast_bf16(device)
+            and (device.type == "cuda" or h * w >= BF16_CPU_MIN_PIXELS)
+        )
+    return amp, resolve_channels_last(channels_last, observation)
 
 
 def images_channels_last(td: TensorDictBase) -> TensorDictBase:

@@ -184,12 +184,14 @@ def image_ckpt(tiny_dataset_root, tmp_path_factory):
 
 
 def test_inference_fast_path_resolution():
-    """auto = the training rule (image policies: channels-last, bf16 where native); explicit bools win."""
+    """auto: channels-last for image policies; bf16 on a native-bf16 CPU only for large images (batch 1 loses
+    with small ones, bench/inference.py); explicit bools win."""
     from maeact.fastpath import cpu_has_native_bf16, resolve_inference_fast_path
 
     cpu = torch.device("cpu")
     assert resolve_inference_fast_path("auto", "auto", "state", cpu) == (False, False)
-    assert resolve_inference_fast_path("auto", "auto", "images", cpu) == (cpu_has_native_bf16(), True)
+    assert resolve_inference_fast_path("auto", "auto", "images", cpu, (60, 80)) == (False, True)
+    assert resolve_inference_fast_path("auto", "auto", "images", cpu) == (cpu_has_native_bf16(), True)  # 480x640
     assert resolve_inference_fast_path(True, False, "state", cpu) == (True, False)
     assert resolve_inference_fast_path(False, False, "images", cpu) == (False, False)
 

@@ -51,7 +51,7 @@ def evaluate(
     """Evaluate a checkpoint; writes ``eval.json`` and ``table.md`` (and ``rollouts.rrd`` with ``record``).
 
     ``amp`` / ``channels_last``: bf16 autocast and channels-last at inference, true/false or ``auto``
-    (`maeact.fastpath.resolve_inference_fast_path`: as `train.amp` / `train.channels_last`); what
+    (`maeact.fastpath.resolve_inference_fast_path`: channels-last for image policies, bf16 for large images); what
     they resolved to is in ``eval.json``'s protocol.
 
     For a policy with a task prototype, ``eval.json`` also holds its confusion matrix (``confusion``: true task x
@@ -141,7 +141,8 @@ def inference_settings(recipe, amp: bool | str, channels_last: bool | str) -> di
     for name, value in (("amp", amp), ("channels_last", channels_last)):
         if not isinstance(value, bool) and value != "auto":
             raise ValueError(f"{name} must be true, false or auto, got {value!r}")
-    resolved = resolve_inference_fast_path(amp, channels_last, recipe.model.observation, torch.device("cpu"))
+    size = tuple(recipe.data.image_size) if recipe.data.image_size else None
+    resolved = resolve_inference_fast_path(amp, channels_last, recipe.model.observation, torch.device("cpu"), size)
     return dict(zip(("amp", "channels_last"), resolved, strict=True))
 
 
