@@ -95,5 +95,5 @@ def test_last_checkpoint_evaluations_are_their_own_rows(tmp_path):
     assert all(not run.curves["insertion"] for run in rows["act_unified_d256_long@last"].runs["insertion"])
     table = study.study_table(rows, ["insertion", "transfer_cube"])
     line = next(x for x in table.splitlines() if x.startswith("| act_unified_d256_long@last"))
-    assert "| 0 (12000) |" in line and "**0.00 ± 0.00**" in line and "| - |" in line  # no w/o TE cells
+    assert "| 0 (12000) |" in line and "**0.00** (0.00; 100 ep)" in line and "| - |" in line  # TE only, 1 seed
     study.curves_figure(rows, ["insertion", "transfer_cube"])  # the @last row draws nothing, and does not fail

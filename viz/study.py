@@ -109,8 +109,9 @@ def _stat(values: list[float]) -> str:
     if not values:
         return "-"
     mean = statistics.fmean(values)
-    std = statistics.pstdev(values) if len(values) > 1 else 0.0
-    return f"{mean:.2f} ± {std:.2f}"
+    if len(values) == 1:  # one training seed has no spread to show (a screen)
+        return f"{mean:.2f}"
+    return f"{mean:.2f} ± {statistics.pstdev(values):.2f}"
 
 
 def cell_values(runs: list[Run], task: str, mode: str, key: str = "success") -> list[float]:
