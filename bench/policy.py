@@ -80,11 +80,10 @@ def train_step_fn(policy: TensorDictSequential, data: TensorDict, amp: bool = Fa
     The optimiser is the trainer's own (`build_optimizer`: AdamW, two parameter groups, the fused kernel), so
     the step is what ``maeact train`` runs; the fused update alone is ~5x faster than torch's default
     ``foreach`` one at these sizes on this CPU."""
-    cfg = TrainConfig(lr=1e-5, lr_backbone=1e-5, weight_decay=1e-4)
-    device = data.device if data.device is not None else torch.device("cpu")
-    optimizer = build_optimizer(policy, cfg, torch.device(device))
+    device = torch.device(data.device if data.device is not None else "cpu")
+    optimizer = build_optimizer(policy, TrainConfig(lr=1e-5, lr_backbone=1e-5, weight_decay=1e-4), device)
     valid = (~data["action_is_pad"]).unsqueeze(-1).float()
-    device_type = data.device.type if data.device is not None else "cpu"
+    device_type = device.type
 
     def step() -> None:
         with torch.autocast(device_type, dtype=torch.bfloat16, enabled=amp):

@@ -33,13 +33,16 @@ class PolicyTap(TensorDictModuleBase):
         self.out_keys = list(policy.out_keys)
         self.last: TensorDictBase | None = None
 
-    def forward(self, td: TensorDictBase) -> TensorDictBase:
-        if self.amp:
-            with torch.autocast(self.device_type, dtype=torch.bfloat16):
-                out = self.policy(td)
-            out = out.apply(lambda x: x.float() if x.dtype == torch.bfloat16 else x)
-        else:
+    def infer(self, td: TensorDictBase) -> TensorDictBase:
+        """The policy's outputs (fp32) without keeping them: a look that is not an executed query."""
+        if not self.amp:
+            return self.policy(td)
+        with torch.autocast(self.device_type, dtype=torch.bfloat16):
             out = self.policy(td)
+        return out.apply(lambda x: x.float() if x.dtype == torch.bfloat16 else x)
+
+    def forward(self, td: TensorDictBase) -> TensorDictBase:
+        out = self.infer(td)
         keep = [k for k in (ACTION_PRED, TASK_PROBS) if k in out.keys(include_nested=True)]
         self.last = out.select(*keep).clone()
         return out
@@ -91,7 +94,7 @@ class DeployedPolicy:
         td = self._observation(env_td)
         if self.processor.needs_belief:
             with torch.no_grad():
-                probs = self.policy(td.clone())[TASK_PROBS]
+                probs = self.tap.infer(td.clone())[TASK_PROBS]  # the same precision as the query
             seen = int(probs[0].argmax())
             if seen != self.belief:
                 self.belief = seen

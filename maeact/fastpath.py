@@ -2,10 +2,11 @@
 
 bf16 autocast pays where matrix units run bf16 natively: CUDA devices with bf16 support and CPUs with AMX-BF16
 or AVX512-BF16. It is chosen automatically for IMAGE policies only: the ResNet backbone dominates their step
-and gains most (2.4x at the reference shape and 1.4x at 120x160 with channels-last on this project's 2-core
-Sapphire Rapids, `bench/compare.py`), while the state-only policies' matrices are small (D 128-256, ~20
-tokens): the state-only mini's step is 105 ms in fp32 and 108 ms under bf16 (`bench/floor.py`), and every
-state-only result of this project (the CPU studies) was measured in fp32, so ``auto`` keeps them there.
+and gains most (a training step 2.5x faster than fp32 at the reference shape and 1.6x at 120x160 with
+channels-last on this project's 2-core Sapphire Rapids, `bench/compare.py`), while the state-only policies'
+matrices are small (D 128-256, ~20 tokens): the state-only mini's step is 105 ms in fp32 and 108 ms under bf16
+(`bench/floor.py`), and every state-only result of this project (the CPU studies) was measured in fp32, so
+``auto`` keeps them there.
 channels-last memory format serves the convolutions, so ``auto`` turns it on for image policies. An explicit
 true/false always wins. `resolve_fast_path` writes the decision into the recipe before the run folder's
 config.yaml is written, so the record says what ran.
