@@ -14,7 +14,7 @@ import time
 from pathlib import Path
 
 import maeact  # noqa: F401  (sets MUJOCO_GL before dm_control loads)
-from maeact.cli import _image_size
+from maeact.cli.args import image_size as _image_size
 from maeact.data.collect import collect
 from maeact.envs.aloha import AlohaEnv
 

@@ -1,0 +1,97 @@
+"""`maeact eval` and `eval-merge`: the paper's evaluation protocol from the command line."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from maeact.cli.args import at_least, comma_list, image_size, shard, switch
+
+
+# -- eval ----------------------------------------------------------------------------------------------------
+def add_eval(sub) -> None:
+    p = sub.add_parser("eval", help="evaluate a checkpoint with the paper's protocol")
+    p.add_argument("--ckpt", required=True, type=Path, help="runs/<run>/best.pt")
+    p.add_argument("--tasks", type=comma_list, default=None, help="comma list (default: the recipe's tasks)")
+    p.add_argument("--episodes", type=at_least(1), default=50, help="episodes per task and seed (default 50)")
+    p.add_argument("--seeds", type=at_least(1), default=3, help="evaluation seeds (default 3)")
+    p.add_argument(
+        "--selection-seeds",
+        action="store_true",
+        help="use the selection seeds (50000, 150000, ...) that training-time rollouts pick checkpoints on, "
+        "instead of the reported evaluation seeds (100000, 200000, ...)",
+    )
+    p.add_argument(
+        "--shard",
+        type=shard,
+        default=None,
+        help="i/n: run only the i-th of n deterministic slices of the episodes (0-based; combine the n outputs "
+        "with `maeact eval-merge`)",
+    )
+    p.add_argument("--temporal-ensemble", choices=["on", "off", "both"], default="both")
+    p.add_argument("--workers", type=at_least(1), default=1, help="worker processes (results do not depend on it)")
+    p.add_argument("--record", type=at_least(0), default=0, help="record the first K episodes per task to rollouts.rrd")
+    p.add_argument("--out", type=Path, default=None, help="output folder (default <ckpt folder>/eval)")
+    p.add_argument("--render-size", type=image_size, default=None, help="HxW (default: as the training data)")
+    p.add_argument("--max-steps", type=at_least(1), default=None, help="episode length (default the task's, 400)")
+    p.add_argument(
+        "--amp", choices=["auto", "on", "off"], default="auto", help="bf16 at inference (auto: large images)"
+    )
+    p.add_argument(
+        "--channels-last", choices=["auto", "on", "off"], default="auto", help="channels-last (auto: image policies)"
+    )
+    p.set_defaults(func=_run_eval)
+
+
+def _run_eval(args: argparse.Namespace) -> None:
+    from maeact.evaluation import EVAL_SEED_BASE, SELECTION_SEED_BASE, evaluate, report_markdown
+
+    report = evaluate(
+        args.ckpt,
+        tasks=args.tasks,
+        episodes=args.episodes,
+        seeds=args.seeds,
+        temporal_ensemble=args.temporal_ensemble,
+        workers=args.workers,
+        record=args.record,
+        out=args.out,
+        render_size=args.render_size,
+        max_steps=args.max_steps,
+        seed_base=SELECTION_SEED_BASE if args.selection_seeds else EVAL_SEED_BASE,
+        shard=args.shard,
+        amp=switch(args.amp),
+        channels_last=switch(args.channels_last),
+    )
+    print(report_markdown(report))
+    print(f"results: {report['out']}/eval.json")
+    if "recording" in report:
+        print(f"recording: {report['recording']}  (open it with `rerun {report['recording']}`)")
+
+
+def add_eval_merge(sub) -> None:
+    p = sub.add_parser("eval-merge", help="combine the eval.json files of `maeact eval --shard i/n` runs")
+    p.add_argument("reports", nargs="+", type=Path, help="the shards' eval.json files (or their folders)")
+    p.add_argument("--out", type=Path, required=True, help="output folder for the merged eval.json + table.md")
+    p.set_defaults(func=_run_eval_merge)
+
+
+def _run_eval_merge(args: argparse.Namespace) -> None:
+    import json
+
+    from maeact.data.atomic import write_json
+    from maeact.evaluation import merge_reports, report_markdown
+
+    reports = []
+    for path in args.reports:
+        path = path / "eval.json" if path.is_dir() else path
+        try:
+            reports.append(json.loads(path.read_text()))
+        except (OSError, ValueError) as e:
+            raise ValueError(f"{path}: not a readable eval.json ({e.__class__.__name__})") from None
+    merged = merge_reports(reports)
+    args.out.mkdir(parents=True, exist_ok=True)
+    write_json(args.out / "eval.json", merged)
+    table = report_markdown(merged)
+    (args.out / "table.md").write_text(table + "\n")
+    print(table)
+    print(f"results: {args.out}/eval.json ({merged['merged_from']} shards, {len(merged['episodes'])} episodes)")
