@@ -33,7 +33,7 @@ import torch
 
 import maeact  # noqa: F401  (before tensordict/dm_control: preloads triton ahead of EGL)
 from maeact.checkpoint import save_checkpoint
-from maeact.config import load_recipe
+from maeact.config import RecipeConfig, load_recipe
 from maeact.data.dataset import TaskDatasets
 from maeact.data.hdf5 import EpisodeFileError
 from maeact.evaluation import evaluate
@@ -47,15 +47,17 @@ CASES = (
 )
 
 
-def untrained_checkpoint(recipe_name: str, data_root: str, folder: Path) -> Path:
+def untrained_checkpoint(recipe_name: str, data_root: str, folder: Path) -> tuple[Path, RecipeConfig]:
+    """An untrained checkpoint of the recipe (and the recipe it holds, so callers need not read it back)."""
     recipe = load_recipe(recipe_name, [f"data.root={data_root}", f"data.cache_dir={folder / 'cache'}",
                                        "data.max_episodes=4"])  # fmt: skip
     ds = TaskDatasets.build(recipe.data, chunk_size=recipe.model.chunk_size, observation=recipe.model.observation,
                             progress=False)  # fmt: skip
     torch.manual_seed(0)
-    return save_checkpoint(
+    path = save_checkpoint(
         folder / "best.pt", recipe=recipe, policy=build_policy(recipe.model), processor=ds.processor, step=0
     )
+    return path, recipe
 
 
 class StepTimers:
@@ -82,7 +84,9 @@ class StepTimers:
             setattr(owner, attr, original)
 
 
-def breakdown(ckpt: Path, render: tuple[int, int], episodes: int, record: bool) -> dict[str, float]:
+def breakdown(
+    ckpt: Path, recipe: RecipeConfig, render: tuple[int, int], episodes: int, record: bool
+) -> dict[str, float]:
     """Milliseconds per control step by component for `episodes` episodes in this process (one worker)."""
     import maeact.deploy
     import maeact.envs.sim
@@ -92,7 +96,7 @@ def breakdown(ckpt: Path, render: tuple[int, int], episodes: int, record: bool) 
     from maeact.evaluation.rollout import EpisodeJob, RolloutWorker
 
     timers, worker, steps = StepTimers(), RolloutWorker(), 0
-    fast = inference_settings(load_recipe_of(ckpt), "auto", "auto")
+    fast = inference_settings(recipe, "auto", "auto")
     patches = [
         (maeact.envs.sim.Sim, "render", "render"),
         (maeact.envs.sim, "step_physics", "physics"),
@@ -117,12 +121,6 @@ def breakdown(ckpt: Path, render: tuple[int, int], episodes: int, record: bool) 
     ms["total"] = 1e3 * wall / steps
     ms["floor"], ms["policy after render"] = floor_ms(ckpt, render, worker, fast)
     return ms
-
-
-def load_recipe_of(ckpt: Path):
-    from maeact.checkpoint import read_checkpoint, recipe_from_dict
-
-    return recipe_from_dict(read_checkpoint(ckpt)["recipe"])
 
 
 def floor_ms(ckpt: Path, render: tuple[int, int], worker, fast: dict[str, bool], n: int = 100) -> tuple[float, float]:
@@ -186,12 +184,12 @@ def main() -> None:
     for name, recipe, render in CASES:
         with tempfile.TemporaryDirectory() as tmp:
             try:
-                ckpt = untrained_checkpoint(recipe, args.data_root, Path(tmp))
+                ckpt, config = untrained_checkpoint(recipe, args.data_root, Path(tmp))
             except EpisodeFileError as e:  # e.g. a dataset collected without cameras
                 print(f"| {name} | skipped: {e} (e.g. `maeact collect --task transfer_cube --episodes 4 --out "
                       f"<root>/sim_transfer_cube_scripted` and --data-root <root>) |")  # fmt: skip
                 continue
-            ms = breakdown(ckpt, render, args.episodes, args.record)
+            ms = breakdown(ckpt, config, render, args.episodes, args.record)
             cells = " | ".join(f"{ms.get(p, 0.0):.1f}" for p in parts)
             print(f"| {name} | {cells} | {ms['total']:.1f} | {ms['floor']:.1f} | {ms['floor'] / ms['total']:.0%} "
                   f"| {ms['policy after render']:.1f} |", flush=True)  # fmt: skip
@@ -203,7 +201,7 @@ def main() -> None:
     for name, recipe, render in CASES:
         with tempfile.TemporaryDirectory() as tmp:
             try:
-                ckpt = untrained_checkpoint(recipe, args.data_root, Path(tmp))
+                ckpt, _ = untrained_checkpoint(recipe, args.data_root, Path(tmp))
             except EpisodeFileError:
                 continue  # said in the breakdown table
             for workers in args.workers:

@@ -27,8 +27,9 @@ from maeact.checkpoint import read_checkpoint
 from .conftest import TINY_MAE_ACT
 
 MAEACT = [sys.executable, "-m", "maeact.cli"]
+CKPT_EVERY = 4
 TRAIN = [*TINY_MAE_ACT, "train.device=cpu", "train.num_threads=1", "train.log_every=1", "train.val_batches=1",
-         "train.lr=1e-3", "train.steps=24", "train.ckpt_every=4", "train.val_every=4"]  # fmt: skip
+         "train.lr=1e-3", "train.steps=24", f"train.ckpt_every={CKPT_EVERY}", "train.val_every=4"]  # fmt: skip
 
 
 def _env(slow_write_s: float = 0.0) -> dict[str, str]:
@@ -78,6 +79,14 @@ def _csv_rows(out: Path) -> dict[str, list[str]]:
     return rows
 
 
+def _logged_step(out: Path) -> int:
+    """The last training step a run wrote to its metrics (logged every step), 0 before the first."""
+    csv = out / "metrics" / "scalars" / "train" / "loss_recon.csv"
+    lines = csv.read_text().splitlines() if csv.is_file() else []
+    steps = [int(float(ln.split(",")[0])) for ln in lines if ln and ln[0].isdigit()]
+    return max(steps, default=0)
+
+
 def test_training_killed_anywhere_resumes_to_identical_parameters(tiny_dataset_root, tmp_path):
     cache = tmp_path / "cache"
     whole = tmp_path / "whole"
@@ -85,7 +94,16 @@ def test_training_killed_anywhere_resumes_to_identical_parameters(tiny_dataset_r
     split = tmp_path / "split"
     cmd = _train_cmd(tiny_dataset_root, cache, split, "resume=true")
     # 1: inside the very first checkpoint write (no last.pt yet): the next start must begin anew, cleanly
-    _kill_when(cmd, lambda: any(split.glob(".last.pt.*.tmp")), env=_env(slow_write_s=1.0))
+    lost: list[int] = []
+
+    def kill_and_count(ready, slow_write_s: float) -> None:
+        """Kill at ``ready``; record the steps the kill cost (logged steps beyond the surviving last.pt)."""
+        _kill_when(cmd, ready, env=_env(slow_write_s=slow_write_s))
+        saved = read_checkpoint(split / "last.pt")["step"] if (split / "last.pt").exists() else 0
+        lost.append(_logged_step(split) - saved)
+
+    # 1: inside the very first checkpoint write (no last.pt yet): the next start must begin anew, cleanly
+    kill_and_count(lambda: any(split.glob(".last.pt.*.tmp")), 1.0)
     assert not (split / "last.pt").exists() and any(split.glob(".*.tmp"))
     # 2 and 3: at a random point after a resume point exists, and inside a later checkpoint write
     rng = random.Random(0)
@@ -97,13 +115,15 @@ def test_training_killed_anywhere_resumes_to_identical_parameters(tiny_dataset_r
             marks.append(time.monotonic())
         return bool(marks) and time.monotonic() - marks[0] > delay
 
-    _kill_when(cmd, random_point, env=_env(slow_write_s=0.2))
+    kill_and_count(random_point, 0.2)
     step_at_kill = read_checkpoint(split / "last.pt")["step"]
-    _kill_when(cmd, lambda: any(split.glob(".last.pt.*.tmp")), env=_env(slow_write_s=1.0))
+    kill_and_count(lambda: any(split.glob(".last.pt.*.tmp")), 1.0)
     done = subprocess.run(cmd, env=_env(), capture_output=True, text=True)
     assert done.returncode == 0, done.stderr[-2000:]
     print(f"\nkills survived: 3 (first inside the first checkpoint write; then {delay:.2f} s after a resume point "
-          f"existed, last.pt at step {step_at_kill}; then inside a later write)")  # fmt: skip
+          f"existed, last.pt at step {step_at_kill}; then inside a later write); steps lost per kill: "
+          f"{', '.join(map(str, lost))} (checkpoint every {CKPT_EVERY})")  # fmt: skip
+    assert all(0 <= n <= CKPT_EVERY for n in lost), lost
 
     a, b = read_checkpoint(whole / "last.pt"), read_checkpoint(split / "last.pt")
     assert a["step"] == b["step"] == 24

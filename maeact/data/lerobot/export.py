@@ -103,8 +103,11 @@ def _episode_task(folder: Path, ep: Episode) -> str:
 def features_of(ep: Episode) -> dict[str, dict]:
     """The ``info.json`` features of an episode: 14-D state, velocity and action named by joint, the object
     state when present, one video per camera, the bookkeeping columns."""
-    joints = {"dtype": "float32", "shape": [ACTION_DIM], "names": list(JOINT_NAMES)}
-    features: dict[str, dict] = {"observation.state": joints, "observation.velocity": joints, "action": joints}
+
+    def joints() -> dict:
+        return {"dtype": "float32", "shape": [ACTION_DIM], "names": list(JOINT_NAMES)}
+
+    features: dict[str, dict] = {"observation.state": joints(), "observation.velocity": joints(), "action": joints()}
     if ep.env_state is not None:
         features["observation.environment_state"] = {"dtype": "float32", "shape": [ep.env_state.shape[1]]}
     for cam, frames in ep.images.items():
@@ -115,7 +118,7 @@ def features_of(ep: Episode) -> dict[str, dict]:
         }
     for key, dtype in INDEX_FEATURES:
         features[key] = {"dtype": dtype, "shape": [1], "names": None}
-    return json.loads(json.dumps(features))  # independent copies of the shared dicts
+    return features
 
 
 def _numeric_columns(ep: Episode) -> dict[str, np.ndarray]:
