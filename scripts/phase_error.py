@@ -14,6 +14,12 @@ each phase of the episode (``--phases`` equal spans of its 400 steps); also the 
 the chunk executor acts on first) in the JSON. Prints a table per task and writes JSON. A
 unified policy that fits held-out demonstrations as well as a separate one in every phase, yet succeeds less,
 has a closed-loop problem (states off the demonstrations), not a fitting one.
+
+``--qpos-noise S`` also measures how far the predictions move when the joint positions are off the
+demonstration: Gaussian noise of S standard deviations (normalised units, a fixed seed per episode: the same
+noise for every run) is added to qpos, and the L1 between the noisy and the clean prediction (raw joint units)
+is reported by phase. Closed loop, a policy whose chunk moves more for the same deviation compounds its errors
+faster.
 """
 
 from __future__ import annotations
@@ -29,17 +35,20 @@ import maeact  # noqa: F401  (before tensordict: preloads triton ahead of EGL)
 from maeact.checkpoint import load_policy
 from maeact.data.dataset import _episode_rows, find_sources, task_folder
 from maeact.data.hdf5 import list_episodes
+from maeact.keys import QPOS
 from maeact.processor import object_slots
 
 
-def phase_errors(ckpt: Path, data_root: Path, phases: int, heldout: Path | None = None) -> dict[str, dict]:
+def phase_errors(
+    ckpt: Path, data_root: Path, phases: int, heldout: Path | None = None, qpos_noise: float = 0.0
+) -> dict[str, dict]:
     policy, recipe, processor = load_policy(ckpt)
     tasks = list(recipe.data.tasks)
     slots = object_slots(tasks)
     chunk = recipe.model.chunk_size
     out = {}
     for task_id, source in enumerate(find_sources(recipe.data, data_root)):
-        sums, first_sums, counts = np.zeros(phases), np.zeros(phases), np.zeros(phases)
+        sums, first_sums, shift_sums, counts = (np.zeros(phases) for _ in range(4))
         episodes = list_episodes(task_folder(heldout, source.task)) if heldout else list(source.val)
         for k, path in enumerate(episodes):
             raw = _episode_rows(path, task_id, k, slots, [], None, chunk)
@@ -51,6 +60,14 @@ def phase_errors(ckpt: Path, data_root: Path, phases: int, heldout: Path | None 
             err = ((pred - target).abs().mean(-1) * valid).sum(-1) / valid.sum(-1).clamp(min=1)
             first = (pred[:, 0] - target[:, 0]).abs().mean(-1)
             phase = np.minimum((np.arange(len(err)) * phases) // len(err), phases - 1)
+            if qpos_noise:
+                noisy = inputs.clone()
+                gen = torch.Generator().manual_seed(k)
+                noisy.set(QPOS, noisy.get(QPOS) + qpos_noise * torch.randn(noisy.get(QPOS).shape, generator=gen))
+                with torch.no_grad():
+                    moved = processor.unnormalize_action(policy(noisy)["action_pred"], raw["task_id"])
+                shift = ((moved - pred).abs().mean(-1) * valid).sum(-1) / valid.sum(-1).clamp(min=1)
+                np.add.at(shift_sums, phase, shift.numpy())
             np.add.at(sums, phase, err.numpy())
             np.add.at(first_sums, phase, first.numpy())
             np.add.at(counts, phase, 1)
@@ -60,7 +77,21 @@ def phase_errors(ckpt: Path, data_root: Path, phases: int, heldout: Path | None 
             "first_action_l1_by_phase": (first_sums / counts).tolist(),
             "chunk_l1": float(sums.sum() / counts.sum()),
         }
+        if qpos_noise:
+            out[source.task]["qpos_noise"] = qpos_noise
+            out[source.task]["noise_shift_by_phase"] = (shift_sums / counts).tolist()
+            out[source.task]["noise_shift"] = float(shift_sums.sum() / counts.sum())
     return out
+
+
+def print_table(title: str, rows: dict[str, dict], field: str, phases: int) -> None:
+    """One markdown table: a row per checkpoint, the overall value of ``field`` then its value by phase."""
+    print(f"\n{title}")
+    print("| checkpoint | all | " + " | ".join(f"p{i + 1}" for i in range(phases)) + " |")
+    print("| --- | --- |" + " --- |" * phases)
+    for ckpt, r in rows.items():
+        cells = " | ".join(f"{v:.3f}" for v in r[f"{field}_by_phase"])
+        print(f"| {ckpt} | {r[field]:.3f} | {cells} |")
 
 
 def main() -> None:
@@ -69,20 +100,22 @@ def main() -> None:
     parser.add_argument("--data-root", type=Path, default=Path("data"))
     parser.add_argument("--heldout-root", type=Path, default=None, help="fresh episodes, the same for every run")
     parser.add_argument("--phases", type=int, default=8)
+    parser.add_argument("--qpos-noise", type=float, default=0.0, help="also measure the predictions' shift under "
+                        "Gaussian qpos noise of this many standard deviations (0: off)")  # fmt: skip
     parser.add_argument("--out", type=Path, default=None)
     args = parser.parse_args()
     torch.set_num_threads(1)
-    report = {str(c): phase_errors(c, args.data_root, args.phases, args.heldout_root) for c in args.ckpts}
+    report = {
+        str(c): phase_errors(c, args.data_root, args.phases, args.heldout_root, args.qpos_noise) for c in args.ckpts
+    }
+    where = f"episodes in {args.heldout_root}" if args.heldout_root else "each run's validation episodes"
     for task in dict.fromkeys(t for r in report.values() for t in r):
-        where = f"episodes in {args.heldout_root}" if args.heldout_root else "each run's validation episodes"
-        print(f"\n{task}: held-out chunk L1 (raw joint units) by phase ({args.phases} spans), z = 0, {where}")
-        print("| checkpoint | all | " + " | ".join(f"p{i + 1}" for i in range(args.phases)) + " |")
-        print("| --- | --- |" + " --- |" * args.phases)
-        for ckpt, rows in report.items():
-            if task in rows:
-                r = rows[task]
-                cells = " | ".join(f"{v:.3f}" for v in r["chunk_l1_by_phase"])
-                print(f"| {ckpt} | {r['chunk_l1']:.3f} | {cells} |")
+        rows = {ckpt: r[task] for ckpt, r in report.items() if task in r}
+        print_table(f"{task}: held-out chunk L1 (raw joint units) by phase ({args.phases} spans), z = 0, {where}",
+                    rows, "chunk_l1", args.phases)  # fmt: skip
+        if args.qpos_noise:
+            print_table(f"{task}: prediction shift (raw joint units) under qpos noise of {args.qpos_noise} std",
+                        rows, "noise_shift", args.phases)  # fmt: skip
     if args.out:
         args.out.parent.mkdir(parents=True, exist_ok=True)
         args.out.write_text(json.dumps({"phases": args.phases, "checkpoints": report}, indent=2) + "\n")
