@@ -3,6 +3,7 @@
 #
 #   bash scripts/study_plan.sh           # prints the plan
 #   bash scripts/study_plan.sh run       # runs it (two queues side by side; resumable: rerun to continue)
+#   bash scripts/study_plan.sh images    # the image variant: 120x160 episodes, then its rows (seed 0) as two queues
 #
 # Done so far (results/cpu-study-2/README.md): the D 256 core rows, 3 training seeds each; the teacher-selection
 # screen; the 12000-step screens (seed 0) of unified ACT (insertion collapses to 0.0 from step 5000) and MAE-ACT
@@ -24,8 +25,23 @@ QUEUE_B=(
   "study/act_separate_insertion_d128 0" "study/act_separate_transfer_cube_d128 0"          # H1 at D 128
   "study/mae_act_ukh_d256_pcgrad 0"                                                       # H3
 )
+IMAGES_A=("study/act_unified_images 0" "study/act_separate_insertion_images 0")
+IMAGES_B=("study/mae_act_ukh_images 0" "study/act_separate_transfer_cube_images 0")
+if [ "${1:-}" = images ]; then  # recipes/_base/study_images.yaml: where its episodes go and why 120x160
+  for task in insertion transfer_cube; do
+    .venv/bin/maeact collect --task $task --episodes 50 --image-size 120x160 --no-shadows \
+      --out data/images_120x160/sim_${task}_scripted
+  done
+  mkdir -p logs
+  bash scripts/study_queue.sh "${IMAGES_A[@]}" > logs/study_images_a.log 2>&1 &
+  bash scripts/study_queue.sh "${IMAGES_B[@]}" > logs/study_images_b.log 2>&1 &
+  wait
+  python viz/study.py results/cpu-study-2 --out results/cpu-study-2/figures
+  exit 0
+fi
 if [ "${1:-}" != run ]; then
-  printf 'queue A: %s\n' "${QUEUE_A[@]}"; printf 'queue B: %s\n' "${QUEUE_B[@]}"; exit 0
+  printf 'queue A: %s\n' "${QUEUE_A[@]}"; printf 'queue B: %s\n' "${QUEUE_B[@]}"
+  printf 'images A: %s\n' "${IMAGES_A[@]}"; printf 'images B: %s\n' "${IMAGES_B[@]}"; exit 0
 fi
 mkdir -p logs
 bash scripts/study_queue.sh "${QUEUE_A[@]}" > logs/study_plan_a.log 2>&1 &
