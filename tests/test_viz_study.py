@@ -97,3 +97,21 @@ def test_last_checkpoint_evaluations_are_their_own_rows(tmp_path):
     line = next(x for x in table.splitlines() if x.startswith("| act_unified_d256_long@last"))
     assert "| 0 (12000) |" in line and "**0.00** (0.00; 100 ep)" in line and "| - |" in line  # TE only, 1 seed
     study.curves_figure(rows, ["insertion", "transfer_cube"])  # the @last row draws nothing, and does not fail
+
+
+def test_a_seed_that_selected_its_final_step_counts_in_the_last_row(tmp_path):
+    """No last/ for a seed whose selection picked the final step: its selected evaluation joins <row>@last."""
+    for seed in (0, 1):
+        _run(tmp_path, "mae_act_ukh_d256_long", seed, {"insertion": 0.4, "transfer_cube": 1.0},
+             {"insertion": [0.2, 0.4], "transfer_cube": [1.0, 1.0]})  # fmt: skip
+    last = tmp_path / "mae_act_ukh_d256_long" / "seed0" / "last"
+    last.mkdir()
+    summary = {t: {"te": _mode(v)} for t, v in {"insertion": 0.2, "transfer_cube": 1.0}.items()}
+    (last / "eval.json").write_text(json.dumps({"summary": summary, "checkpoint_step": 1000}))  # seed 1 selected 1000
+    rows = study.load_study(tmp_path)
+    runs = rows["mae_act_ukh_d256_long@last"].runs["insertion"]
+    assert [(r.seed, r.step) for r in runs] == [(0, 1000), (1, 1000)]
+    assert set(runs[1].summary["insertion"]) == {"te"} and not runs[1].curves["insertion"]
+    line = next(x for x in study.study_table(rows, ["insertion", "transfer_cube"]).splitlines()
+                if x.startswith("| mae_act_ukh_d256_long@last"))  # fmt: skip
+    assert "**0.30 ± 0.10** (0.20, 0.40" in line  # mean of 0.2 (seed 0's last) and 0.4 (seed 1's selected = last)

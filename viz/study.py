@@ -102,7 +102,24 @@ def load_study(folder: Path) -> dict[str, Row]:
         row = rows.setdefault(row_name, Row(row_name))
         for task in own:
             row.runs.setdefault(task, []).append(run)
+    _selected_at_the_end_is_last(rows)
     return rows
+
+
+def _selected_at_the_end_is_last(rows: dict[str, Row]) -> None:
+    """A seed whose selection picked the final step has no ``last/`` evaluation (study_row.sh skips it): its
+    selected evaluation IS its last one, so it joins ``<row>@last`` (TE, as the other last evaluations), and the
+    @last row averages over every seed of the row, not only those that selected earlier."""
+    for name, last_row in [(n, r) for n, r in rows.items() if n.endswith("@last")]:
+        selected = rows.get(name.removesuffix("@last"))
+        for task, last_runs in last_row.runs.items():
+            final = max((r.step for r in last_runs if r.step is not None), default=None)
+            seeds = {r.seed for r in last_runs}
+            for run in selected.runs.get(task, []) if selected and final is not None else []:
+                if run.step == final and run.seed not in seeds:
+                    te = {t: {"te": modes["te"]} for t, modes in run.summary.items() if "te" in modes}
+                    last_runs.append(Run(run.seed, te, {t: [] for t in run.curves}, run.step, run.confusion))
+            last_runs.sort(key=lambda r: r.seed)
 
 
 def _stat(values: list[float]) -> str:
