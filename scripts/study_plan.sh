@@ -6,21 +6,19 @@
 #   bash scripts/study_plan.sh images    # the image variant: 120x160 episodes, then its rows (seed 0) as two queues
 #
 # Done so far (results/cpu-study-2/README.md): the D 256 core rows, 3 training seeds each; the teacher-selection
-# screen; the 12000-step screens (seed 0) of unified ACT (insertion collapses to 0.0 from step 5000) and MAE-ACT
-# (keeps 0.2-0.4). Next: replicate those two (seeds 1, 2) with separate ACT at the same length, then the screens.
+# screen; the 12000-step rows of unified ACT (drifts to transfer cube: insertion 0.12 at step 12000) and MAE-ACT
+# (insertion 0.51, cube 1.00), seeds 0-1. Next: separate ACT at the same length and seed 2, then the screens.
 # Every row also evaluates last.pt when the selection picked an earlier step (ALSO_LAST=1).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 export ALSO_LAST=1
 QUEUE_A=(
-  "study/mae_act_ukh_d256_long 1" "study/act_separate_insertion_d256_long 0"              # H2 replication
-  "study/mae_act_ukh_d256_long 2"
+  "study/act_separate_insertion_d256_long 0" "study/mae_act_ukh_d256_long 2"              # H2 replication
   "study/act_unified_d256_pcgrad 0" "study/mae_act_ukh_d256_free_bits 0"                  # H3, H5 screens
   "study/act_unified_d128 0" "study/mae_act_ukh_d128 0"                                   # H1 at D 128
 )
 QUEUE_B=(
-  "study/act_unified_d256_long 1" "study/act_separate_transfer_cube_d256_long 0"          # H2 replication
-  "study/act_unified_d256_long 2"
+  "study/act_separate_transfer_cube_d256_long 0" "study/act_unified_d256_long 2"          # H2 replication
   "study/act_unified_d256_presence 0"                                                     # H4 screen
   "study/act_separate_insertion_d128 0" "study/act_separate_transfer_cube_d128 0"          # H1 at D 128
   "study/mae_act_ukh_d256_pcgrad 0"                                                       # H3
