@@ -39,6 +39,11 @@ from maeact.keys import QPOS
 from maeact.processor import object_slots
 
 
+def chunk_l1(a: torch.Tensor, b: torch.Tensor, valid: torch.Tensor) -> torch.Tensor:
+    """[T] mean |a - b| over each step's chunk (joints averaged, padded chunk steps masked out)."""
+    return ((a - b).abs().mean(-1) * valid).sum(-1) / valid.sum(-1).clamp(min=1)
+
+
 def phase_errors(
     ckpt: Path, data_root: Path, phases: int, heldout: Path | None = None, qpos_noise: float = 0.0
 ) -> dict[str, dict]:
@@ -57,7 +62,7 @@ def phase_errors(
             with torch.no_grad():
                 pred = processor.unnormalize_action(policy(inputs)["action_pred"], raw["task_id"])
             target, valid = raw["action"], (~raw["action_is_pad"]).float()
-            err = ((pred - target).abs().mean(-1) * valid).sum(-1) / valid.sum(-1).clamp(min=1)
+            err = chunk_l1(pred, target, valid)
             first = (pred[:, 0] - target[:, 0]).abs().mean(-1)
             phase = np.minimum((np.arange(len(err)) * phases) // len(err), phases - 1)
             if qpos_noise:
@@ -66,7 +71,7 @@ def phase_errors(
                 noisy.set(QPOS, noisy.get(QPOS) + qpos_noise * torch.randn(noisy.get(QPOS).shape, generator=gen))
                 with torch.no_grad():
                     moved = processor.unnormalize_action(policy(noisy)["action_pred"], raw["task_id"])
-                shift = ((moved - pred).abs().mean(-1) * valid).sum(-1) / valid.sum(-1).clamp(min=1)
+                shift = chunk_l1(moved, pred, valid)
                 np.add.at(shift_sums, phase, shift.numpy())
             np.add.at(sums, phase, err.numpy())
             np.add.at(first_sums, phase, first.numpy())

@@ -93,7 +93,6 @@ def test_training_killed_anywhere_resumes_to_identical_parameters(tiny_dataset_r
     subprocess.run(_train_cmd(tiny_dataset_root, cache, whole), env=_env(), check=True, capture_output=True)
     split = tmp_path / "split"
     cmd = _train_cmd(tiny_dataset_root, cache, split, "resume=true")
-    # 1: inside the very first checkpoint write (no last.pt yet): the next start must begin anew, cleanly
     lost: list[int] = []
 
     def kill_and_count(ready, slow_write_s: float) -> None:

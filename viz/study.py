@@ -112,11 +112,13 @@ def _selected_at_the_end_is_last(rows: dict[str, Row]) -> None:
     @last row averages over every seed of the row, not only those that selected earlier."""
     for name, last_row in [(n, r) for n, r in rows.items() if n.endswith("@last")]:
         selected = rows.get(name.removesuffix("@last"))
+        if selected is None:
+            continue
         for task, last_runs in last_row.runs.items():
             final = max((r.step for r in last_runs if r.step is not None), default=None)
             seeds = {r.seed for r in last_runs}
-            for run in selected.runs.get(task, []) if selected and final is not None else []:
-                if run.step == final and run.seed not in seeds:
+            for run in selected.runs.get(task, []):
+                if final is not None and run.step == final and run.seed not in seeds:
                     te = {t: {"te": modes["te"]} for t, modes in run.summary.items() if "te" in modes}
                     last_runs.append(Run(run.seed, te, {t: [] for t in run.curves}, run.step, run.confusion))
             last_runs.sort(key=lambda r: r.seed)
