@@ -181,9 +181,10 @@ def main() -> None:
     print(f"| case (1 worker, ms per control step) | {' | '.join(parts)} | total | floor | of floor "
           "| policy after render |")  # fmt: skip
     print("| --- |" + " --- |" * (len(parts) + 4))
+    throughput: list[str] = []  # the episodes/min rows, printed after the breakdown table
     for name, recipe, render in CASES:
         with tempfile.TemporaryDirectory() as tmp:
-            try:
+            try:  # one checkpoint per case, shared by both tables
                 ckpt, config = untrained_checkpoint(recipe, args.data_root, Path(tmp))
             except EpisodeFileError as e:  # e.g. a dataset collected without cameras
                 print(f"| {name} | skipped: {e} (e.g. `maeact collect --task transfer_cube --episodes 4 --out "
@@ -193,25 +194,29 @@ def main() -> None:
             cells = " | ".join(f"{ms.get(p, 0.0):.1f}" for p in parts)
             print(f"| {name} | {cells} | {ms['total']:.1f} | {ms['floor']:.1f} | {ms['floor'] / ms['total']:.0%} "
                   f"| {ms['policy after render']:.1f} |", flush=True)  # fmt: skip
-    if args.breakdown_only:
-        return
-    print()
-    print("| case | workers | episodes | wall s | episodes/min |")
-    print("| --- | --- | --- | --- | --- |")
-    for name, recipe, render in CASES:
-        with tempfile.TemporaryDirectory() as tmp:
-            try:
-                ckpt, _ = untrained_checkpoint(recipe, args.data_root, Path(tmp))
-            except EpisodeFileError:
-                continue  # said in the breakdown table
-            for workers in args.workers:
-                t0 = time.perf_counter()
-                evaluate(ckpt, tasks=["transfer_cube"], episodes=args.episodes, seeds=1, temporal_ensemble="on",
-                         workers=workers, render_size=render, shadows=False, out=Path(tmp) / f"ev{workers}",
-                         progress=False)  # fmt: skip
-                wall = time.perf_counter() - t0
-                print(f"| {name} | {workers} | {args.episodes} | {wall:.1f} | {60 * args.episodes / wall:.2f} |",
-                      flush=True)  # fmt: skip
+            if not args.breakdown_only:
+                throughput += episodes_per_minute(name, ckpt, render, args.episodes, args.workers, Path(tmp))
+    if throughput:
+        print()
+        print("| case | workers | episodes | wall s | episodes/min | speed-up |")
+        print("| --- | --- | --- | --- | --- | --- |")
+        print("\n".join(throughput))
+
+
+def episodes_per_minute(
+    name: str, ckpt: Path, render: tuple[int, int], episodes: int, workers: list[int], tmp: Path
+) -> list[str]:
+    """One table row per worker count: `evaluate` on `episodes` episodes of transfer cube with temporal ensemble;
+    the speed-up is against the first worker count."""
+    rows, base = [], None
+    for n in workers:
+        t0 = time.perf_counter()
+        evaluate(ckpt, tasks=["transfer_cube"], episodes=episodes, seeds=1, temporal_ensemble="on", workers=n,
+                 render_size=render, shadows=False, out=tmp / f"ev{n}", progress=False)  # fmt: skip
+        rate = 60 * episodes / (time.perf_counter() - t0)
+        base = base or rate
+        rows.append(f"| {name} | {n} | {episodes} | {60 * episodes / rate:.1f} | {rate:.2f} | {rate / base:.2f}x |")
+    return rows
 
 
 if __name__ == "__main__":
