@@ -1,8 +1,8 @@
 """Evaluation throughput: episodes per minute with 1 and 2 workers, at 480x640 (images) and at the mini size,
 and where one worker's time goes.
 
-    .venv/bin/python bench/eval.py [--episodes 4] [--data-root data]
-    .venv/bin/python bench/eval.py --breakdown-only --episodes 2
+    .venv/bin/python bench/eval.py [--episodes 4] [--breakdown-episodes 2] [--data-root data] [--cases 0 1 2]
+    .venv/bin/python bench/eval.py --breakdown-only --breakdown-episodes 2
 
 The breakdown runs one worker in this process with timers around render, image resize, the policy network,
 the executor's own work (temporal ensemble / chunk queue), physics and the Rerun recording; "other" is the rest
@@ -170,7 +170,10 @@ def floor_ms(ckpt: Path, render: tuple[int, int], worker, fast: dict[str, bool],
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--episodes", type=int, default=4)
+    parser.add_argument("--episodes", type=int, default=4, help="episodes per worker count (throughput table)")
+    parser.add_argument("--breakdown-episodes", type=int, default=2, help="episodes of the one-worker breakdown")
+    case_list = "; ".join(f"{i} {c[0]}" for i, c in enumerate(CASES))
+    parser.add_argument("--cases", type=int, nargs="+", default=list(range(len(CASES))), help=f"by index: {case_list}")
     parser.add_argument("--data-root", default="data")
     parser.add_argument("--workers", type=int, nargs="+", default=[1, 2])
     parser.add_argument("--breakdown-only", action="store_true", help="skip the episodes/min table")
@@ -182,7 +185,7 @@ def main() -> None:
           "| policy after render |")  # fmt: skip
     print("| --- |" + " --- |" * (len(parts) + 4))
     throughput: list[str] = []  # the episodes/min rows, printed after the breakdown table
-    for name, recipe, render in CASES:
+    for name, recipe, render in (CASES[i] for i in args.cases):
         with tempfile.TemporaryDirectory() as tmp:
             try:  # one checkpoint per case, shared by both tables
                 ckpt, config = untrained_checkpoint(recipe, args.data_root, Path(tmp))
@@ -190,7 +193,7 @@ def main() -> None:
                 print(f"| {name} | skipped: {e} (e.g. `maeact collect --task transfer_cube --episodes 4 --out "
                       f"<root>/sim_transfer_cube_scripted` and --data-root <root>) |")  # fmt: skip
                 continue
-            ms = breakdown(ckpt, config, render, args.episodes, args.record)
+            ms = breakdown(ckpt, config, render, args.breakdown_episodes, args.record)
             cells = " | ".join(f"{ms.get(p, 0.0):.1f}" for p in parts)
             print(f"| {name} | {cells} | {ms['total']:.1f} | {ms['floor']:.1f} | {ms['floor'] / ms['total']:.0%} "
                   f"| {ms['policy after render']:.1f} |", flush=True)  # fmt: skip
