@@ -1,0 +1,109 @@
+"""How closed-loop insertions fail: where the peg is relative to the socket when an episode ends.
+
+    .venv/bin/python scripts/insertion_endpoint.py runs/cpu-study-2/<row>/seed0/last.pt [...] \
+        [--episodes 30] [--out <file>.json]
+
+For every checkpoint, the first ``--episodes`` insertion episodes of the first REPORTED evaluation seed group
+(100000 + i, temporal ensemble: the same episodes as the first rows of its ``maeact eval`` report, so the
+successes agree with eval.json), run at batch 1 exactly as ``maeact eval`` runs them, and at every step the
+peg's pose in the socket's frame: the axial gap between the peg's end face and the pin's (0 = touching, the
+success stage; the pin sits on the socket's axis at its centre), the lateral offset of the peg's axis from the
+socket's (the peg must be within 8 mm of it to enter the 36 mm bore with its 20 mm section) and the angle
+between the two axes. The closest approach is the step where the peg's face is nearest the pin's face; the
+table gives its median gap, lateral offset and angle over the failed episodes, and how many failed episodes
+were off-axis (> 8 mm) there. A policy that fails with the peg aligned but short pushes too little; one
+that fails with the peg off-axis or tilted misaims, which is where precision in the last phases shows.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+import torch
+
+import maeact  # noqa: F401  (before tensordict: preloads triton ahead of EGL)
+from maeact.deploy import DeployedPolicy
+from maeact.envs.aloha import INIT_ENV_STATE_KEY
+from maeact.envs.tasks import get_task
+from maeact.evaluation.rollout import EVAL_SEED_BASE, RolloutWorker
+
+
+def peg_in_socket(physics) -> tuple[float, float, float]:
+    """(axial gap between the peg's and the pin's end faces m, lateral offset m, angle deg), socket frame."""
+    m, d = physics.model, physics.data
+    peg, pin = m.name2id("red_peg", "geom"), m.name2id("pin", "geom")
+    socket_rot = d.geom_xmat[pin].reshape(3, 3)  # the pin is fixed in the socket, on its axis
+    rel = socket_rot.T @ (d.geom_xpos[peg] - d.geom_xpos[pin])
+    gap = abs(rel[0]) - m.geom_size[peg][0] - m.geom_size[pin][0]  # boxes: size = half-extents, x the long axis
+    peg_axis = d.geom_xmat[peg].reshape(3, 3)[:, 0]
+    angle = np.degrees(np.arccos(np.clip(abs(peg_axis @ socket_rot[:, 0]), 0.0, 1.0)))
+    return float(gap), float(np.hypot(rel[1], rel[2])), float(angle)
+
+
+def episode(worker: RolloutWorker, ckpt: str, i: int) -> dict:
+    """One reported-seed insertion episode (temporal ensemble) with the peg's pose in the socket's frame."""
+    from tensordict import TensorDict
+
+    policy, recipe, processor = worker.policy(ckpt)
+    env = worker.env("insertion", (), None, False, None)
+    deployed = DeployedPolicy(policy, recipe, processor, "insertion", temporal_ensemble=True)
+    start = get_task("insertion").sample_objects(np.random.default_rng(EVAL_SEED_BASE + i))
+    td = env.reset(TensorDict({INIT_ENV_STATE_KEY: torch.as_tensor(start)}, []))
+    poses, stage = [], 0
+    for t in range(env.max_steps):
+        td["action"] = deployed.act(td, first=t == 0)
+        td = env.step(td)
+        stage = max(stage, int(td["next", "reward"].item()))
+        poses.append(peg_in_socket(env.sim.physics))
+        td = td["next"]
+    gap, lateral, angle = (np.array(poses).T * [[100.0], [1000.0], [1.0]]).tolist()  # cm, mm, deg
+    closest = int(np.argmin(np.hypot(np.maximum(gap, 0.0), np.array(lateral) / 10)))  # face nearest the pin's
+    return {"episode": i, "stage": stage, "success": stage >= get_task("insertion").max_reward,
+            "closest_gap_cm": gap[closest], "lateral_mm_at_closest": lateral[closest],
+            "angle_deg_at_closest": angle[closest], "final_gap_cm": gap[-1],
+            "final_lateral_mm": lateral[-1]}  # fmt: skip
+
+
+def summary(episodes: list[dict]) -> dict:
+    failed = [e for e in episodes if not e["success"]]
+    med = {k: float(np.median([e[k] for e in failed])) if failed else None
+           for k in ("closest_gap_cm", "lateral_mm_at_closest", "angle_deg_at_closest")}  # fmt: skip
+    off_axis = sum(e["lateral_mm_at_closest"] > 8.0 for e in failed)
+    return {"episodes": len(episodes), "success": sum(e["success"] for e in episodes), "failed": len(failed),
+            "failed_off_axis_8mm": off_axis, **{f"failed_median_{k}": v for k, v in med.items()}}  # fmt: skip
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("ckpts", nargs="+", type=Path)
+    parser.add_argument("--episodes", type=int, default=30)
+    parser.add_argument("--out", type=Path)
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    worker, results = RolloutWorker(), {}
+    print(
+        "| checkpoint | success | failed: off-axis > 8 mm | failed, median: closest gap cm | lateral mm | angle deg |"
+    )
+    print("| --- | --- | --- | --- | --- | --- |")
+    for ckpt in args.ckpts:
+        with torch.no_grad():
+            episodes = [episode(worker, str(ckpt), i) for i in range(args.episodes)]
+        s = summary(episodes)
+        results[str(ckpt)] = {"summary": s, "episodes": episodes}
+
+        def cell(v: float | None) -> str:
+            return "-" if v is None else f"{v:.1f}"
+
+        print(f"| {ckpt} | {s['success']}/{s['episodes']} | {s['failed_off_axis_8mm']}/{s['failed']} | "
+              f"{cell(s['failed_median_closest_gap_cm'])} | {cell(s['failed_median_lateral_mm_at_closest'])} | "
+              f"{cell(s['failed_median_angle_deg_at_closest'])} |", flush=True)  # fmt: skip
+    if args.out:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        args.out.write_text(json.dumps(results, indent=1) + "\n")
+
+
+if __name__ == "__main__":
+    main()
