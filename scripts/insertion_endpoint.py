@@ -11,8 +11,10 @@ success stage; the pin sits on the socket's axis at its centre), the lateral off
 socket's (the peg must be within 8 mm of it to enter the 36 mm bore with its 20 mm section) and the angle
 between the two axes. The closest approach is the step where the peg's face is nearest the pin's face; the
 table gives its median gap, lateral offset and angle over the failed episodes, and how many failed episodes
-were off-axis (> 8 mm) there. A policy that fails with the peg aligned but short pushes too little; one
-that fails with the peg off-axis or tilted misaims, which is where precision in the last phases shows.
+were off-axis (> 8 mm) there; then, for failed and successful episodes apart, the median step at which the peg
+first reached the socket's mouth and its lateral offset and angle at that step (how it arrived). A policy that
+fails with the peg aligned but short pushes too little; one that fails with the peg off-axis or tilted misaims,
+which is where precision in the last phases shows.
 """
 
 from __future__ import annotations
@@ -29,6 +31,12 @@ from maeact.deploy import DeployedPolicy
 from maeact.envs.aloha import INIT_ENV_STATE_KEY
 from maeact.envs.tasks import get_task
 from maeact.evaluation.rollout import EVAL_SEED_BASE, RolloutWorker
+
+
+def mouth_gap_cm(physics) -> float:
+    """The axial gap at which the peg's end face reaches the socket's mouth (the pin is recessed in the bore)."""
+    m = physics.model
+    return 100 * float(m.geom_size[m.name2id("socket-1", "geom")][0] - m.geom_size[m.name2id("pin", "geom")][0])
 
 
 def peg_in_socket(physics) -> tuple[float, float, float]:
@@ -61,19 +69,32 @@ def episode(worker: RolloutWorker, ckpt: str, i: int) -> dict:
         td = td["next"]
     gap, lateral, angle = (np.array(poses).T * [[100.0], [1000.0], [1.0]]).tolist()  # cm, mm, deg
     closest = int(np.argmin(np.hypot(np.maximum(gap, 0.0), np.array(lateral) / 10)))  # face nearest the pin's
+    mouth = next((t for t, g in enumerate(gap) if g <= mouth_gap_cm(env.sim.physics)), None)
     return {"episode": i, "stage": stage, "success": stage >= get_task("insertion").max_reward,
             "closest_gap_cm": gap[closest], "lateral_mm_at_closest": lateral[closest],
             "angle_deg_at_closest": angle[closest], "final_gap_cm": gap[-1],
-            "final_lateral_mm": lateral[-1]}  # fmt: skip
+            "final_lateral_mm": lateral[-1], "step_at_mouth": mouth,
+            "lateral_mm_at_mouth": None if mouth is None else lateral[mouth],
+            "angle_deg_at_mouth": None if mouth is None else angle[mouth]}  # fmt: skip
+
+
+def median(episodes: list[dict], key: str) -> float | None:
+    values = [e[key] for e in episodes if e[key] is not None]
+    return float(np.median(values)) if values else None
 
 
 def summary(episodes: list[dict]) -> dict:
     failed = [e for e in episodes if not e["success"]]
-    med = {k: float(np.median([e[k] for e in failed])) if failed else None
-           for k in ("closest_gap_cm", "lateral_mm_at_closest", "angle_deg_at_closest")}  # fmt: skip
-    off_axis = sum(e["lateral_mm_at_closest"] > 8.0 for e in failed)
-    return {"episodes": len(episodes), "success": sum(e["success"] for e in episodes), "failed": len(failed),
-            "failed_off_axis_8mm": off_axis, **{f"failed_median_{k}": v for k, v in med.items()}}  # fmt: skip
+    succeeded = [e for e in episodes if e["success"]]
+    out = {"episodes": len(episodes), "success": len(succeeded), "failed": len(failed),
+           "failed_off_axis_8mm": sum(e["lateral_mm_at_closest"] > 8.0 for e in failed),
+           "failed_never_at_mouth": sum(e["step_at_mouth"] is None for e in failed)}  # fmt: skip
+    for k in ("closest_gap_cm", "lateral_mm_at_closest", "angle_deg_at_closest"):
+        out[f"failed_median_{k}"] = median(failed, k)
+    for group, members in (("failed", failed), ("succeeded", succeeded)):
+        for k in ("step_at_mouth", "lateral_mm_at_mouth", "angle_deg_at_mouth"):
+            out[f"{group}_median_{k}"] = median(members, k)
+    return out
 
 
 def main() -> None:
@@ -84,10 +105,10 @@ def main() -> None:
     args = parser.parse_args()
     torch.set_num_threads(1)
     worker, results = RolloutWorker(), {}
-    print(
-        "| checkpoint | success | failed: off-axis > 8 mm | failed, median: closest gap cm | lateral mm | angle deg |"
-    )
-    print("| --- | --- | --- | --- | --- | --- |")
+    print("| checkpoint | success | failed: off-axis > 8 mm | failed, median at closest: gap cm"
+          " | lateral mm | angle deg "
+          "| at the mouth, failed / succeeded: step | lateral mm | angle deg |")  # fmt: skip
+    print("| --- " * 9 + "|")
     for ckpt in args.ckpts:
         with torch.no_grad():
             episodes = [episode(worker, str(ckpt), i) for i in range(args.episodes)]
@@ -99,7 +120,10 @@ def main() -> None:
 
         print(f"| {ckpt} | {s['success']}/{s['episodes']} | {s['failed_off_axis_8mm']}/{s['failed']} | "
               f"{cell(s['failed_median_closest_gap_cm'])} | {cell(s['failed_median_lateral_mm_at_closest'])} | "
-              f"{cell(s['failed_median_angle_deg_at_closest'])} |", flush=True)  # fmt: skip
+              f"{cell(s['failed_median_angle_deg_at_closest'])} | "
+              + " | ".join(f"{cell(s[f'failed_median_{k}'])} / {cell(s[f'succeeded_median_{k}'])}"
+                           for k in ("step_at_mouth", "lateral_mm_at_mouth", "angle_deg_at_mouth"))
+              + " |", flush=True)  # fmt: skip
     if args.out:
         args.out.parent.mkdir(parents=True, exist_ok=True)
         args.out.write_text(json.dumps(results, indent=1) + "\n")
