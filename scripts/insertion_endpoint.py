@@ -11,10 +11,10 @@ success stage; the pin sits on the socket's axis at its centre), the lateral off
 socket's (the peg must be within 8 mm of it to enter the 36 mm bore with its 20 mm section) and the angle
 between the two axes. The closest approach is the step where the peg's face is nearest the pin's face; the
 table gives its median gap, lateral offset and angle over the failed episodes, and how many failed episodes
-were off-axis (> 8 mm) there; then, for failed and successful episodes apart, the median step at which the peg
-first reached the socket's mouth and its lateral offset and angle at that step (how it arrived). A policy that
-fails with the peg aligned but short pushes too little; one that fails with the peg off-axis or tilted misaims,
-which is where precision in the last phases shows.
+were off-axis (> 8 mm) there; then, for failed and successful episodes apart, the median step of the first
+peg-socket contact (reward stage 3) and the peg's gap, lateral offset and angle at that step (how it arrived).
+A policy that fails with the peg aligned but short pushes too little; one that fails with the peg off-axis or
+tilted misaims, which is where precision in the last phases shows.
 """
 
 from __future__ import annotations
@@ -32,11 +32,9 @@ from maeact.envs.aloha import INIT_ENV_STATE_KEY
 from maeact.envs.tasks import get_task
 from maeact.evaluation.rollout import EVAL_SEED_BASE, RolloutWorker
 
-
-def mouth_gap_cm(physics) -> float:
-    """The axial gap at which the peg's end face reaches the socket's mouth (the pin is recessed in the bore)."""
-    m = physics.model
-    return 100 * float(m.geom_size[m.name2id("socket-1", "geom")][0] - m.geom_size[m.name2id("pin", "geom")][0])
+CONTACT_STAGE = 3
+"""Insertion's reward stage 3: the lifted peg touches the socket (how the approach ends, before insertion)."""
+CONTACT_KEYS = ("step_at_contact", "gap_cm_at_contact", "lateral_mm_at_contact", "angle_deg_at_contact")
 
 
 def peg_in_socket(physics) -> tuple[float, float, float]:
@@ -60,22 +58,23 @@ def episode(worker: RolloutWorker, ckpt: str, i: int) -> dict:
     deployed = DeployedPolicy(policy, recipe, processor, "insertion", temporal_ensemble=True)
     start = get_task("insertion").sample_objects(np.random.default_rng(EVAL_SEED_BASE + i))
     td = env.reset(TensorDict({INIT_ENV_STATE_KEY: torch.as_tensor(start)}, []))
-    poses, stage = [], 0
+    poses, stages = [], []
     for t in range(env.max_steps):
         td["action"] = deployed.act(td, first=t == 0)
         td = env.step(td)
-        stage = max(stage, int(td["next", "reward"].item()))
+        stages.append(int(td["next", "reward"].item()))
         poses.append(peg_in_socket(env.sim.physics))
         td = td["next"]
     gap, lateral, angle = (np.array(poses).T * [[100.0], [1000.0], [1.0]]).tolist()  # cm, mm, deg
     closest = int(np.argmin(np.hypot(np.maximum(gap, 0.0), np.array(lateral) / 10)))  # face nearest the pin's
-    mouth = next((t for t, g in enumerate(gap) if g <= mouth_gap_cm(env.sim.physics)), None)
-    return {"episode": i, "stage": stage, "success": stage >= get_task("insertion").max_reward,
+    contact = next((t for t, r in enumerate(stages) if r >= CONTACT_STAGE), None)
+    return {"episode": i, "stage": max(stages), "success": max(stages) >= get_task("insertion").max_reward,
             "closest_gap_cm": gap[closest], "lateral_mm_at_closest": lateral[closest],
             "angle_deg_at_closest": angle[closest], "final_gap_cm": gap[-1],
-            "final_lateral_mm": lateral[-1], "step_at_mouth": mouth,
-            "lateral_mm_at_mouth": None if mouth is None else lateral[mouth],
-            "angle_deg_at_mouth": None if mouth is None else angle[mouth]}  # fmt: skip
+            "final_lateral_mm": lateral[-1], "step_at_contact": contact,
+            "gap_cm_at_contact": None if contact is None else gap[contact],
+            "lateral_mm_at_contact": None if contact is None else lateral[contact],
+            "angle_deg_at_contact": None if contact is None else angle[contact]}  # fmt: skip
 
 
 def median(episodes: list[dict], key: str) -> float | None:
@@ -88,11 +87,11 @@ def summary(episodes: list[dict]) -> dict:
     succeeded = [e for e in episodes if e["success"]]
     out = {"episodes": len(episodes), "success": len(succeeded), "failed": len(failed),
            "failed_off_axis_8mm": sum(e["lateral_mm_at_closest"] > 8.0 for e in failed),
-           "failed_never_at_mouth": sum(e["step_at_mouth"] is None for e in failed)}  # fmt: skip
+           "failed_no_contact": sum(e["step_at_contact"] is None for e in failed)}  # fmt: skip
     for k in ("closest_gap_cm", "lateral_mm_at_closest", "angle_deg_at_closest"):
         out[f"failed_median_{k}"] = median(failed, k)
     for group, members in (("failed", failed), ("succeeded", succeeded)):
-        for k in ("step_at_mouth", "lateral_mm_at_mouth", "angle_deg_at_mouth"):
+        for k in CONTACT_KEYS:
             out[f"{group}_median_{k}"] = median(members, k)
     return out
 
@@ -107,8 +106,8 @@ def main() -> None:
     worker, results = RolloutWorker(), {}
     print("| checkpoint | success | failed: off-axis > 8 mm | failed, median at closest: gap cm"
           " | lateral mm | angle deg "
-          "| at the mouth, failed / succeeded: step | lateral mm | angle deg |")  # fmt: skip
-    print("| --- " * 9 + "|")
+          "| first peg-socket contact, failed / succeeded: step | gap cm | lateral mm | angle deg |")  # fmt: skip
+    print("| --- " * 10 + "|")
     for ckpt in args.ckpts:
         with torch.no_grad():
             episodes = [episode(worker, str(ckpt), i) for i in range(args.episodes)]
@@ -122,7 +121,7 @@ def main() -> None:
               f"{cell(s['failed_median_closest_gap_cm'])} | {cell(s['failed_median_lateral_mm_at_closest'])} | "
               f"{cell(s['failed_median_angle_deg_at_closest'])} | "
               + " | ".join(f"{cell(s[f'failed_median_{k}'])} / {cell(s[f'succeeded_median_{k}'])}"
-                           for k in ("step_at_mouth", "lateral_mm_at_mouth", "angle_deg_at_mouth"))
+                           for k in CONTACT_KEYS)
               + " |", flush=True)  # fmt: skip
     if args.out:
         args.out.parent.mkdir(parents=True, exist_ok=True)
