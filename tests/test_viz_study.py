@@ -115,3 +115,22 @@ def test_a_seed_that_selected_its_final_step_counts_in_the_last_row(tmp_path):
     line = next(x for x in study.study_table(rows, ["insertion", "transfer_cube"]).splitlines()
                 if x.startswith("| mae_act_ukh_d256_long@last"))  # fmt: skip
     assert "**0.30 ± 0.10** (0.20, 0.40" in line  # mean of 0.2 (seed 0's last) and 0.4 (seed 1's selected = last)
+
+
+def test_a_separate_half_that_selected_its_final_step_fills_the_last_row(tmp_path):
+    """Separate row: insertion selected step 500 (last/ evaluated at 1000), cube selected its final step 1000 (no
+    last/): the @last row holds both tasks, the cube's from its selected evaluation (final = train.steps)."""
+    _run(tmp_path, "act_separate_insertion_d256_long", 0, {"insertion": 0.46}, {"insertion": [0.4, 0.1]})
+    _run(tmp_path, "act_separate_transfer_cube_d256_long", 1, {"transfer_cube": 1.0}, {"transfer_cube": [1.0]})
+    cube = tmp_path / "act_separate_transfer_cube_d256_long" / "seed1" / "eval.json"
+    report = json.loads(cube.read_text()) | {"recipe": {"train": {"steps": 1000}, "data": {"tasks": ["transfer_cube"]}}}
+    cube.write_text(json.dumps(report))  # _run gives seed 1 checkpoint_step 1000: its final step
+    last = tmp_path / "act_separate_insertion_d256_long" / "seed0" / "last"
+    last.mkdir()
+    summary = {"insertion": {"te": _mode(0.35)}}
+    (last / "eval.json").write_text(json.dumps({"summary": summary, "checkpoint_step": 1000}))
+    rows = study.load_study(tmp_path)
+    assert sorted(rows["act_separate_d256_long@last"].runs) == ["insertion", "transfer_cube"]
+    line = next(x for x in study.study_table(rows, ["insertion", "transfer_cube"]).splitlines()
+                if x.startswith("| act_separate_d256_long@last"))  # fmt: skip
+    assert "**0.35** (0.35; 100 ep)" in line and "**1.00** (1.00; 100 ep)" in line

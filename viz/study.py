@@ -50,6 +50,8 @@ class Run:
     """Step of the evaluated (selected) checkpoint."""
     confusion: dict | None = None
     """The eval.json's prototype confusion matrix (policies with a task prototype)."""
+    final_step: int | None = None
+    """The run's last training step (its recipe's ``train.steps``; None in a report without the recipe)."""
 
 
 @dataclass
@@ -98,7 +100,8 @@ def load_study(folder: Path) -> dict[str, Row]:
             path = run_dir / "metrics" / "eval" / f"success_{task}.csv"
             curves[task] = _curve(path) if path.is_file() and not last else []
         summary = {t: report["summary"][t] for t in own}
-        run = Run(seed, summary, curves, report.get("checkpoint_step"), report.get("confusion"))
+        final = ((report.get("recipe") or {}).get("train") or {}).get("steps")
+        run = Run(seed, summary, curves, report.get("checkpoint_step"), report.get("confusion"), final)
         row = rows.setdefault(row_name, Row(row_name))
         for task in own:
             row.runs.setdefault(task, []).append(run)
@@ -109,19 +112,25 @@ def load_study(folder: Path) -> dict[str, Row]:
 def _selected_at_the_end_is_last(rows: dict[str, Row]) -> None:
     """A seed whose selection picked the final step has no ``last/`` evaluation (study_row.sh skips it): its
     selected evaluation IS its last one, so it joins ``<row>@last`` (TE, as the other last evaluations), and the
-    @last row averages over every seed of the row, not only those that selected earlier."""
+    @last row averages over every seed of the row, not only those that selected earlier. This holds for every
+    task of the row, also one whose runs all selected their final step (the cube half of a separate row), so a
+    run's final step is its recipe's ``train.steps``, else the step of the row's last evaluations."""
     for name, last_row in [(n, r) for n, r in rows.items() if n.endswith("@last")]:
         selected = rows.get(name.removesuffix("@last"))
         if selected is None:
             continue
-        for task, last_runs in last_row.runs.items():
-            final = max((r.step for r in last_runs if r.step is not None), default=None)
+        last_steps = [r.step for runs in last_row.runs.values() for r in runs if r.step is not None]
+        fallback = max(last_steps, default=None)
+        for task, runs in selected.runs.items():
+            last_runs = last_row.runs.get(task, [])
             seeds = {r.seed for r in last_runs}
-            for run in selected.runs.get(task, []):
+            for run in runs:
+                final = run.final_step or fallback
                 if final is not None and run.step == final and run.seed not in seeds:
                     te = {t: {"te": modes["te"]} for t, modes in run.summary.items() if "te" in modes}
-                    last_runs.append(Run(run.seed, te, {t: [] for t in run.curves}, run.step, run.confusion))
-            last_runs.sort(key=lambda r: r.seed)
+                    last_runs.append(Run(run.seed, te, {t: [] for t in run.curves}, run.step, run.confusion, final))
+            if last_runs:
+                last_row.runs[task] = sorted(last_runs, key=lambda r: r.seed)
 
 
 def _stat(values: list[float]) -> str:
