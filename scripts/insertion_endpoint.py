@@ -10,9 +10,11 @@ peg's pose in the socket's frame: the axial gap between the peg's end face and t
 success stage; the pin sits on the socket's axis at its centre), the lateral offset of the peg's axis from the
 socket's (the peg must be within 8 mm of it to enter the 36 mm bore with its 20 mm section) and the angle
 between the two axes. The closest approach is the step where the peg's face is nearest the pin's face; the
-table gives its median gap, lateral offset and angle over the failed episodes, and how many failed episodes
-were off-axis (> 8 mm) there; then, for failed and successful episodes apart, the median step of the first
-peg-socket contact (reward stage 3) and the peg's gap, lateral offset and angle at that step (how it arrived).
+table splits the episodes by how the approach ended, at the first peg-socket contact (reward stage 3): a clean
+entry (the first contact is already at the pin) or the peg's face on the socket's rim (more than 1 cm short of the
+pin), each with its successes; then the failed episodes' median gap, lateral offset and angle at their closest
+approach, and the median lateral offset at the first contact of failed and of successful episodes. ``--report``
+reprints the table from saved JSON files.
 A policy that fails with the peg aligned but short pushes too little; one that fails with the peg off-axis or
 tilted misaims, which is where precision in the last phases shows.
 """
@@ -82,12 +84,20 @@ def median(episodes: list[dict], key: str) -> float | None:
     return float(np.median(values)) if values else None
 
 
+RIM_GAP_CM = 1.0
+"""A first contact further than this from the pin is the peg's face on the socket's rim (the mouth is 2 cm out)."""
+
+
 def summary(episodes: list[dict]) -> dict:
     failed = [e for e in episodes if not e["success"]]
     succeeded = [e for e in episodes if e["success"]]
+    contact = [e for e in episodes if e["gap_cm_at_contact"] is not None]
+    rim = [e for e in contact if e["gap_cm_at_contact"] > RIM_GAP_CM]
     out = {"episodes": len(episodes), "success": len(succeeded), "failed": len(failed),
-           "failed_off_axis_8mm": sum(e["lateral_mm_at_closest"] > 8.0 for e in failed),
-           "failed_no_contact": sum(e["step_at_contact"] is None for e in failed)}  # fmt: skip
+           "clean_entry": len(contact) - len(rim), "clean_entry_success": sum(e["success"] for e in contact) -
+           sum(e["success"] for e in rim), "rim_first": len(rim), "rim_first_success": sum(e["success"] for e in rim),
+           "no_contact": len(episodes) - len(contact),
+           "failed_off_axis_8mm": sum(e["lateral_mm_at_closest"] > 8.0 for e in failed)}  # fmt: skip
     for k in ("closest_gap_cm", "lateral_mm_at_closest", "angle_deg_at_closest"):
         out[f"failed_median_{k}"] = median(failed, k)
     for group, members in (("failed", failed), ("succeeded", succeeded)):
@@ -96,33 +106,44 @@ def summary(episodes: list[dict]) -> dict:
     return out
 
 
+TABLE_HEAD = (
+    "| checkpoint | success | clean entry (first contact at the pin): success | rim first: success | no contact "
+    "| failed, at the closest approach (median): gap cm / lateral mm / angle deg "
+    "| lateral mm at first contact (median), failed / succeeded |\n" + "| --- " * 7 + "|"
+)
+
+
+def table_row(name: str, s: dict) -> str:
+    def cell(v: float | None) -> str:
+        return "-" if v is None else f"{v:.1f}"
+
+    closest = " / ".join(cell(s[f"failed_median_{k}"]) for k in ("closest_gap_cm", "lateral_mm_at_closest",
+                                                                  "angle_deg_at_closest"))  # fmt: skip
+    lateral = f"{cell(s['failed_median_lateral_mm_at_contact'])} / {cell(s['succeeded_median_lateral_mm_at_contact'])}"
+    return (f"| {name} | {s['success']}/{s['episodes']} | {s['clean_entry_success']}/{s['clean_entry']} | "
+            f"{s['rim_first_success']}/{s['rim_first']} | {s['no_contact']} | {closest} | {lateral} |")  # fmt: skip
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("ckpts", nargs="+", type=Path)
+    parser.add_argument("ckpts", nargs="+", type=Path, help="checkpoints; or, with --report, JSON files of --out")
     parser.add_argument("--episodes", type=int, default=30)
     parser.add_argument("--out", type=Path)
+    parser.add_argument("--report", action="store_true", help="print the table of saved results (no rollouts)")
     args = parser.parse_args()
+    print(TABLE_HEAD)
+    if args.report:
+        for path in args.ckpts:
+            for name, result in json.loads(path.read_text()).items():
+                print(table_row(name, summary(result["episodes"])))
+        return
     torch.set_num_threads(1)
     worker, results = RolloutWorker(), {}
-    print("| checkpoint | success | failed: off-axis > 8 mm | failed, median at closest: gap cm"
-          " | lateral mm | angle deg "
-          "| first peg-socket contact, failed / succeeded: step | gap cm | lateral mm | angle deg |")  # fmt: skip
-    print("| --- " * 10 + "|")
     for ckpt in args.ckpts:
         with torch.no_grad():
             episodes = [episode(worker, str(ckpt), i) for i in range(args.episodes)]
-        s = summary(episodes)
-        results[str(ckpt)] = {"summary": s, "episodes": episodes}
-
-        def cell(v: float | None) -> str:
-            return "-" if v is None else f"{v:.1f}"
-
-        print(f"| {ckpt} | {s['success']}/{s['episodes']} | {s['failed_off_axis_8mm']}/{s['failed']} | "
-              f"{cell(s['failed_median_closest_gap_cm'])} | {cell(s['failed_median_lateral_mm_at_closest'])} | "
-              f"{cell(s['failed_median_angle_deg_at_closest'])} | "
-              + " | ".join(f"{cell(s[f'failed_median_{k}'])} / {cell(s[f'succeeded_median_{k}'])}"
-                           for k in CONTACT_KEYS)
-              + " |", flush=True)  # fmt: skip
+        results[str(ckpt)] = {"summary": summary(episodes), "episodes": episodes}
+        print(table_row(str(ckpt), results[str(ckpt)]["summary"]), flush=True)
     if args.out:
         args.out.parent.mkdir(parents=True, exist_ok=True)
         args.out.write_text(json.dumps(results, indent=1) + "\n")
