@@ -8,7 +8,8 @@
 # Done so far (results/cpu-study-2/README.md): the D 256 core rows, 3 training seeds each; the teacher-selection
 # screen; the 12000-step rows of unified ACT (drifts to transfer cube: insertion 0.12 at step 12000) and MAE-ACT
 # (insertion 0.51, cube 1.00), seeds 0-1; separate ACT at 12000 steps, seed 0 (insertion 0.46 selected, cube 1.00)
-# and insertion seed 1. Next: seed 2 of the 12000-step rows (and separate cube seed 1), then the screens.
+# and insertion seed 1 (0.56; separate insertion 0.51 ± 0.05). Next: seed 2 of the 12000-step rows and separate
+# cube seed 1, then the screens.
 # Every row also evaluates last.pt when the selection picked an earlier step (ALSO_LAST=1).
 set -euo pipefail
 cd "$(dirname "$0")/.."
