@@ -216,9 +216,10 @@ def episodes_per_minute(
         t0 = time.perf_counter()
         evaluate(ckpt, tasks=["transfer_cube"], episodes=episodes, seeds=1, temporal_ensemble="on", workers=n,
                  render_size=render, shadows=False, out=tmp / f"ev{n}", progress=False)  # fmt: skip
-        rate = 60 * episodes / (time.perf_counter() - t0)
+        wall = time.perf_counter() - t0
+        rate = 60 * episodes / wall
         base = base or rate
-        rows.append(f"| {name} | {n} | {episodes} | {60 * episodes / rate:.1f} | {rate:.2f} | {rate / base:.2f}x |")
+        rows.append(f"| {name} | {n} | {episodes} | {wall:.1f} | {rate:.2f} | {rate / base:.2f}x |")
     return rows
 
 

@@ -5,7 +5,7 @@
 
 For every checkpoint, the first ``--episodes`` insertion episodes of the first REPORTED evaluation seed group
 (100000 + i, temporal ensemble: the same episodes as the first rows of its ``maeact eval`` report, so the
-successes agree with eval.json), run at batch 1 exactly as ``maeact eval`` runs them, and at every step the
+successes agree with eval.json), run by ``maeact eval``'s own rollout worker, and at every step the
 peg's pose in the socket's frame: the axial gap between the peg's end face and the pin's (0 = touching, the
 success stage; the pin sits on the socket's axis at its centre), the lateral offset of the peg's axis from the
 socket's (the peg must be within 8 mm of it to enter the 36 mm bore with its 20 mm section) and the angle
@@ -29,10 +29,7 @@ import numpy as np
 import torch
 
 import maeact  # noqa: F401  (before tensordict: preloads triton ahead of EGL)
-from maeact.deploy import DeployedPolicy
-from maeact.envs.aloha import INIT_ENV_STATE_KEY
-from maeact.envs.tasks import get_task
-from maeact.evaluation.rollout import EVAL_SEED_BASE, RolloutWorker
+from maeact.evaluation.rollout import EVAL_SEED_BASE, EpisodeJob, RolloutWorker
 
 CONTACT_STAGE = 3
 """Insertion's reward stage 3: the lifted peg touches the socket (how the approach ends, before insertion)."""
@@ -52,25 +49,20 @@ def peg_in_socket(physics) -> tuple[float, float, float]:
 
 
 def episode(worker: RolloutWorker, ckpt: str, i: int) -> dict:
-    """One reported-seed insertion episode (temporal ensemble) with the peg's pose in the socket's frame."""
-    from tensordict import TensorDict
-
-    policy, recipe, processor = worker.policy(ckpt)
-    env = worker.env("insertion", (), None, False, None)
-    deployed = DeployedPolicy(policy, recipe, processor, "insertion", temporal_ensemble=True)
-    start = get_task("insertion").sample_objects(np.random.default_rng(EVAL_SEED_BASE + i))
-    td = env.reset(TensorDict({INIT_ENV_STATE_KEY: torch.as_tensor(start)}, []))
+    """One reported-seed insertion episode (temporal ensemble), run by the evaluation's own worker, with the
+    peg's pose in the socket's frame at every step."""
     poses, stages = [], []
-    for t in range(env.max_steps):
-        td["action"] = deployed.act(td, first=t == 0)
-        td = env.step(td)
-        stages.append(int(td["next", "reward"].item()))
+
+    def measure(env, td) -> None:
         poses.append(peg_in_socket(env.sim.physics))
-        td = td["next"]
+        stages.append(int(td["next", "reward"].item()))
+
+    job = EpisodeJob(ckpt, "insertion", EVAL_SEED_BASE, i, temporal_ensemble=True, render_size=None, shadows=False)
+    result = worker.run(job, on_step=measure)
     gap, lateral, angle = (np.array(poses).T * [[100.0], [1000.0], [1.0]]).tolist()  # cm, mm, deg
     closest = int(np.argmin(np.hypot(np.maximum(gap, 0.0), np.array(lateral) / 10)))  # face nearest the pin's
     contact = next((t for t, r in enumerate(stages) if r >= CONTACT_STAGE), None)
-    return {"episode": i, "stage": max(stages), "success": max(stages) >= get_task("insertion").max_reward,
+    return {"episode": i, "stage": result.max_reward, "success": result.success,
             "closest_gap_cm": gap[closest], "lateral_mm_at_closest": lateral[closest],
             "angle_deg_at_closest": angle[closest], "final_gap_cm": gap[-1],
             "final_lateral_mm": lateral[-1], "step_at_contact": contact,
@@ -93,9 +85,10 @@ def summary(episodes: list[dict]) -> dict:
     succeeded = [e for e in episodes if e["success"]]
     contact = [e for e in episodes if e["gap_cm_at_contact"] is not None]
     rim = [e for e in contact if e["gap_cm_at_contact"] > RIM_GAP_CM]
+    clean = [e for e in contact if e["gap_cm_at_contact"] <= RIM_GAP_CM]
     out = {"episodes": len(episodes), "success": len(succeeded), "failed": len(failed),
-           "clean_entry": len(contact) - len(rim), "clean_entry_success": sum(e["success"] for e in contact) -
-           sum(e["success"] for e in rim), "rim_first": len(rim), "rim_first_success": sum(e["success"] for e in rim),
+           "clean_entry": len(clean), "clean_entry_success": sum(e["success"] for e in clean),
+           "rim_first": len(rim), "rim_first_success": sum(e["success"] for e in rim),
            "no_contact": len(episodes) - len(contact),
            "failed_off_axis_8mm": sum(e["lateral_mm_at_closest"] > 8.0 for e in failed)}  # fmt: skip
     for k in ("closest_gap_cm", "lateral_mm_at_closest", "angle_deg_at_closest"):

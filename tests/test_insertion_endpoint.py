@@ -2,26 +2,14 @@
 
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
-
 import numpy as np
 import pytest
 
 from maeact.envs.sim import Sim
 from maeact.envs.tasks import get_task
+from tests.scripts import load_script
 
-_SCRIPT = Path(__file__).resolve().parents[1] / "scripts" / "insertion_endpoint.py"
-
-
-def _load_script():
-    spec = importlib.util.spec_from_file_location("insertion_endpoint", _SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-endpoint = _load_script()
+endpoint = load_script("scripts/insertion_endpoint.py")
 
 
 def test_peg_in_socket_gives_the_gap_to_the_pin_the_lateral_offset_and_the_tilt():

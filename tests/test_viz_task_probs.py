@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import importlib.util
 from pathlib import Path
 
 import numpy as np
@@ -10,18 +9,9 @@ import pytest
 from PIL import Image as PILImage
 
 from maeact.recording import EpisodeRecorder
+from tests.scripts import load_script
 
-_SCRIPT = Path(__file__).resolve().parents[1] / "viz" / "task_probs.py"
-
-
-def _load_script():
-    spec = importlib.util.spec_from_file_location("viz_task_probs", _SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-viz = _load_script()
+viz = load_script("viz/task_probs.py")
 
 
 @pytest.fixture

@@ -9,13 +9,18 @@ changes floating-point results with the batch size, and 400 steps of contact-ric
 from __future__ import annotations
 
 import hashlib
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import torch
 
 from maeact.envs.tasks import get_task
+
+if TYPE_CHECKING:
+    from tensordict import TensorDictBase
 
 EVAL_SEED_BASE = 100_000
 """Reported evaluation seeds (100000, 200000, ...): far from the collection seeds (0, 1, 2, ...), so no start
@@ -109,8 +114,9 @@ class RolloutWorker:
             )
         return self._envs[key]
 
-    def run(self, job: EpisodeJob) -> EpisodeResult:
-        """One evaluation episode."""
+    def run(self, job: EpisodeJob, on_step: Callable[[object, TensorDictBase], None] | None = None) -> EpisodeResult:
+        """One evaluation episode; ``on_step(env, td)``, if given, sees the env and the step's tensordict right
+        after each step (diagnostics measure the simulation there without running episodes of their own)."""
         from tensordict import TensorDict
 
         from maeact.deploy import DeployedPolicy
@@ -140,6 +146,8 @@ class RolloutWorker:
                 beliefs[int(probs.argmax())] += 1
             td["action"] = action
             td = env.step(td)
+            if on_step is not None:
+                on_step(env, td)
             reward = float(td["next", "reward"].item())
             digest.update(td["next", "observation", "qpos"].numpy().tobytes())
             rewards.append(reward)
