@@ -2,6 +2,7 @@
 
     .venv/bin/python bench/train.py                          # mini configs, then the reference config once
     .venv/bin/python bench/train.py --skip-reference         # mini configs only (about a minute)
+    .venv/bin/python bench/train.py --skip-reference --study --only "study"   # D 256 state-only, fp32 vs bf16
     .venv/bin/python bench/train.py --data-root /data/aloha  # episodes in <root>/sim_<task>_scripted
 
 Each case loads a recipe, assembles the same run ``maeact train`` would (dataset feed, policy, loss, AdamW,
@@ -44,6 +45,12 @@ MINI = (
     Case("mini state, 2 tasks (MAE U+K+H)", "mini/mae_act_ukh", 30),
     Case("mini images 60x80, 1 task", "mini/act_separate_transfer_cube_images", 10),
 )
+STUDY = (  # the second study's state-only D 256 rows, fp32 (as they were trained) and under bf16 autocast
+    Case("study state D 256, 1 task, fp32", "study/act_separate_insertion_d256", 20, ("train.amp=false",)),
+    Case("study state D 256, 1 task, bf16", "study/act_separate_insertion_d256", 20, ("train.amp=true",)),
+    Case("study state D 256, 2 tasks, fp32", "study/mae_act_ukh_d256", 10, ("train.amp=false",)),
+    Case("study state D 256, 2 tasks, bf16", "study/mae_act_ukh_d256", 10, ("train.amp=true",)),
+)
 REFERENCE = Case("reference ACT, 480x640", "act_separate_transfer_cube", 3)
 
 
@@ -80,7 +87,7 @@ def run_case(case: Case, args: argparse.Namespace, cache: Path) -> Timing | None
         f"data.root={args.data_root}",
         f"data.cache_dir={cache}",
         f"data.max_episodes={args.episodes}",
-        f"out={cache / 'runs' / case.recipe}",
+        f"out={cache / 'runs' / case.recipe / ''.join(c if c.isalnum() else '_' for c in case.name)}",  # per case
         f"train.steps={case.steps + args.warmup}",
         f"train.device={args.device}",
         "train.val_batches=0",
@@ -125,11 +132,17 @@ def main() -> None:
     parser.add_argument("--reference-steps", type=int, default=REFERENCE.steps)
     parser.add_argument("--skip-reference", action="store_true")
     parser.add_argument("--skip-mini", action="store_true")
+    parser.add_argument("--study", action="store_true", help="also the study's D 256 state-only rows, fp32 and bf16")
+    parser.add_argument("--only", default=None, help="run only the cases whose name contains this text")
     args = parser.parse_args()
 
     cases = [] if args.skip_mini else list(MINI)
+    if args.study:
+        cases += STUDY
     if not args.skip_reference:
         cases.append(Case(REFERENCE.name, REFERENCE.recipe, args.reference_steps))
+    if args.only:
+        cases = [c for c in cases if args.only in c.name]
     cache = args.cache_dir or Path(tempfile.mkdtemp(prefix="maeact-bench-"))
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     print(f"torch {torch.__version__}, {os.cpu_count()} CPUs, load average {load:.2f}, data {args.data_root}")

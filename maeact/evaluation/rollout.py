@@ -17,6 +17,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import torch
 
+from maeact.envs.render_threads import share_render_threads
 from maeact.envs.tasks import get_task
 
 if TYPE_CHECKING:
@@ -182,9 +183,11 @@ _WORKER: RolloutWorker | None = None
 """This process's worker (a pool process runs many episodes; the inline path shares it too)."""
 
 
-def worker_init() -> None:
-    """Pool initializer: one torch thread (a batch-1 policy gains nothing from more, and spin-waits)."""
+def worker_init(workers: int = 1) -> None:
+    """Pool initializer: one torch thread (a batch-1 policy gains nothing from more, and spin-waits) and, in a
+    pool of ``workers`` processes, the software rasteriser's share of the cores (`share_render_threads`)."""
     torch.set_num_threads(1)
+    share_render_threads(workers)
 
 
 def run_episode(job: EpisodeJob) -> EpisodeResult:
