@@ -162,25 +162,3 @@ def test_diverging_physics_terminates_the_episode_not_the_process():
     # Either it survived 50 random steps or the divergence ended the episode cleanly.
     last = td[-1]["next"]
     assert td.shape[0] == 50 or last["terminated"].item()
-
-
-def _render_threads_in_worker(_: int) -> str | None:
-    return os.environ.get("LP_NUM_THREADS")
-
-
-def test_pool_workers_share_the_software_rasteriser(monkeypatch):
-    """Evaluation and collection pools give each worker its share of the cores for llvmpipe; a value the user set
-    wins, and one process (inline) keeps llvmpipe's default."""
-    import multiprocessing as mp
-
-    from maeact.envs.render_threads import available_cores, share_render_threads
-    from maeact.evaluation.rollout import worker_init
-
-    monkeypatch.delenv("LP_NUM_THREADS", raising=False)
-    share_render_threads(1)
-    assert "LP_NUM_THREADS" not in os.environ
-    with mp.get_context("spawn").Pool(2, initializer=worker_init, initargs=(2,)) as pool:
-        assert pool.map(_render_threads_in_worker, range(2)) == [str(max(1, available_cores() // 2))] * 2
-    monkeypatch.setenv("LP_NUM_THREADS", "3")
-    share_render_threads(4)
-    assert os.environ["LP_NUM_THREADS"] == "3"

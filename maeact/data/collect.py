@@ -26,7 +26,6 @@ import maeact
 from maeact.data.atomic import sweep_temp_files, write_json
 from maeact.data.hdf5 import EpisodeFileError, episode_path, read_episode, write_episode
 from maeact.data.scripted_episode import ScriptedDemo
-from maeact.envs.render_threads import share_render_threads
 from maeact.envs.tasks import get_task
 
 log = logging.getLogger(__name__)
@@ -224,7 +223,7 @@ def collect(
     attempts = _load_meta(out, settings)
     cap = max_attempts or 2 * episodes + 10
     ctx = mp.get_context("spawn")
-    pool = ctx.Pool(workers, initializer=share_render_threads, initargs=(workers,)) if workers > 1 else None
+    pool = ctx.Pool(workers) if workers > 1 else None
     try:
         bar = tqdm(total=episodes, desc=f"screen {task}", unit="ep", disable=not progress)
         bar.update(min(len(_select(attempts, episodes, keep_failed)), episodes))

@@ -118,7 +118,7 @@ def _run(jobs: list[EpisodeJob], workers: int, progress: bool) -> list[EpisodeRe
     results: list[EpisodeResult] = []
     with tqdm(total=len(jobs), desc="evaluate", unit="ep", disable=not progress) as bar:
         if workers > 1:
-            with mp.get_context("spawn").Pool(workers, initializer=worker_init, initargs=(workers,)) as pool:
+            with mp.get_context("spawn").Pool(workers, initializer=worker_init) as pool:
                 for r in pool.imap(run_episode, jobs):
                     results.append(r)
                     bar.update(1)

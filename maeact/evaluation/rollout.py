@@ -17,7 +17,6 @@ from typing import TYPE_CHECKING
 import numpy as np
 import torch
 
-from maeact.envs.render_threads import share_render_threads
 from maeact.envs.tasks import get_task
 
 if TYPE_CHECKING:
@@ -183,11 +182,9 @@ _WORKER: RolloutWorker | None = None
 """This process's worker (a pool process runs many episodes; the inline path shares it too)."""
 
 
-def worker_init(workers: int = 1) -> None:
-    """Pool initializer: one torch thread (a batch-1 policy gains nothing from more, and spin-waits) and, in a
-    pool of ``workers`` processes, the software rasteriser's share of the cores (`share_render_threads`)."""
+def worker_init() -> None:
+    """Pool initializer: one torch thread (a batch-1 policy gains nothing from more, and spin-waits)."""
     torch.set_num_threads(1)
-    share_render_threads(workers)
 
 
 def run_episode(job: EpisodeJob) -> EpisodeResult:
