@@ -4,6 +4,7 @@
 #   bash scripts/study_plan.sh           # prints the plan
 #   bash scripts/study_plan.sh run       # runs it (two queues side by side; resumable: rerun to continue)
 #   bash scripts/study_plan.sh images    # the image variant: 120x160 episodes, then its rows (seed 0) as two queues
+#   bash scripts/study_plan.sh figures   # figures/study.md (with the verdict's row differences), curves, bars
 #
 # Done so far (results/cpu-study-2/README.md): the D 256 core rows, 3 training seeds each; the teacher-selection
 # screen; the 12000-step rows of unified ACT (drifts to transfer cube: insertion 0.12 at step 12000) and MAE-ACT
@@ -28,6 +29,15 @@ QUEUE_B=(
 )
 IMAGES_A=("study/act_unified_images 0" "study/act_separate_insertion_images 0")
 IMAGES_B=("study/mae_act_ukh_images 0" "study/act_separate_transfer_cube_images 0")
+figures() {  # the verdict's comparisons: each pair b - a with a bootstrap interval over seeds and episodes
+  .venv/bin/python viz/study.py results/cpu-study-2 --out results/cpu-study-2/figures \
+    --compare act_separate_d256_long mae_act_ukh_d256_long --compare act_unified_d256_long mae_act_ukh_d256_long \
+    --compare act_separate_d256_long act_unified_d256_long \
+    --compare act_separate_d256_long@last mae_act_ukh_d256_long@last \
+    --compare act_unified_d256_long@last mae_act_ukh_d256_long@last \
+    --compare act_separate_d256 mae_act_ukh_d256 --compare act_unified_d256 mae_act_ukh_d256
+}
+if [ "${1:-}" = figures ]; then figures; exit 0; fi
 if [ "${1:-}" = images ]; then  # recipes/_base/study_images.yaml: where its episodes go and why 120x160
   for task in insertion transfer_cube; do
     .venv/bin/maeact collect --task $task --episodes 50 --image-size 120x160 --no-shadows \
@@ -37,7 +47,7 @@ if [ "${1:-}" = images ]; then  # recipes/_base/study_images.yaml: where its epi
   bash scripts/study_queue.sh "${IMAGES_A[@]}" > logs/study_images_a.log 2>&1 &
   bash scripts/study_queue.sh "${IMAGES_B[@]}" > logs/study_images_b.log 2>&1 &
   wait
-  python viz/study.py results/cpu-study-2 --out results/cpu-study-2/figures
+  figures
   exit 0
 fi
 if [ "${1:-}" != run ]; then
@@ -48,4 +58,4 @@ mkdir -p logs
 bash scripts/study_queue.sh "${QUEUE_A[@]}" > logs/study_plan_a.log 2>&1 &
 bash scripts/study_queue.sh "${QUEUE_B[@]}" > logs/study_plan_b.log 2>&1 &
 wait
-python viz/study.py results/cpu-study-2 --out results/cpu-study-2/figures
+figures

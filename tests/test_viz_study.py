@@ -1,4 +1,4 @@
-"""viz/study.py: rows over training seeds, the separate-row merge, mean ± std, curves and bars."""
+"""viz/study.py: rows over training seeds, the separate-row merge, mean ± std, curves, bars and row differences."""
 
 from __future__ import annotations
 
@@ -6,8 +6,10 @@ import json
 from pathlib import Path
 
 import matplotlib.image
+import pytest
 
 from viz import study
+from viz.bootstrap import difference
 
 
 def _mode(success: float, episodes: int = 100) -> dict:
@@ -134,3 +136,33 @@ def test_a_separate_half_that_selected_its_final_step_fills_the_last_row(tmp_pat
     line = next(x for x in study.study_table(rows, ["insertion", "transfer_cube"]).splitlines()
                 if x.startswith("| act_separate_d256_long@last"))  # fmt: skip
     assert "**0.35** (0.35; 100 ep)" in line and "**1.00** (1.00; 100 ep)" in line
+
+
+def test_bootstrap_difference_covers_both_levels_of_uncertainty():
+    # One run per row, 100 episodes at 0.5: only the episodes vary; the binomial sd of the difference is
+    # sqrt(2 * 0.25 / 100) = 0.071, so the 95% interval is about +-0.14.
+    same = difference(([0.5], [100]), ([0.5], [100]))
+    assert same.estimate == 0.0 and -0.16 < same.low < -0.12 and 0.12 < same.high < 0.16
+    assert abs(same.p_b_better - same.p_b_worse) < 0.02
+    assert difference(([0.5], [100]), ([0.5], [100])) == same  # deterministic in its seed
+    # Training runs that disagree widen it even with many episodes each: the run level is resampled too.
+    spread = difference(([0.2, 0.8], [10000, 10000]), ([0.5, 0.5], [10000, 10000]))
+    assert spread.low < -0.25 and spread.high > 0.25
+    clear = difference(([0.1, 0.12, 0.08], [100] * 3), ([0.6, 0.55, 0.65], [100] * 3))
+    assert abs(clear.estimate - 0.5) < 1e-9 and clear.low > 0.35 and clear.p_b_better == 1.0
+    tie = difference(([1.0], [100]), ([1.0, 1.0], [100, 100]))
+    assert (tie.low, tie.high, tie.p_b_better, tie.p_b_worse) == (0.0, 0.0, 0.0, 0.0)
+
+
+def test_study_compare_tabulates_row_differences_and_names_unknown_rows(tmp_path):
+    for seed, ins in enumerate([0.2, 0.3, 0.25]):
+        _run(tmp_path, "act_unified_d256", seed, {"insertion": ins}, {"insertion": [ins]})
+        _run(tmp_path, "mae_act_ukh_d256", seed, {"insertion": ins + 0.4}, {"insertion": [ins]})
+    study.main([str(tmp_path), "--out", str(tmp_path / "fig"), "--compare", "act_unified_d256", "mae_act_ukh_d256"])
+    text = (tmp_path / "fig" / "study.md").read_text()
+    line = next(
+        x for x in text.splitlines() if x.startswith("| act_unified_d256 | mae_act_ukh_d256 | Peg Insertion | w/ TE")
+    )
+    assert "| 0.25 (3 seeds) | 0.65 (3 seeds) | +0.40 |" in line and line.endswith("| 1.000 / 0.000 |")
+    with pytest.raises(SystemExit, match=r"--compare names no row .*: act_unified; the rows are act_unified_d256"):
+        study.main([str(tmp_path), "--compare", "act_unified", "mae_act_ukh_d256"])

@@ -9,7 +9,8 @@ row, as in the paper. Tasks come from the reports (any number, in the task regis
 Outputs (into ``--out``): ``study.md`` (success and reward-stage shares per task and mode, mean ± std over
 training seeds, with each seed's value and episode count), ``curves.png`` (selection-rollout success vs step,
 mean over seeds with a min-max band, separate vs unified side by side per task) and ``success.png`` (bars with
-the std over training seeds as error bars).
+the std over training seeds as error bars). ``--compare A B`` adds the difference of two rows per task and mode
+with a bootstrap interval over training seeds and episodes.
 
     python viz/study.py results/cpu-study-2 --out results/cpu-study-2/figures
 """
@@ -30,8 +31,10 @@ from matplotlib.figure import Figure
 from maeact.envs.tasks import TASKS
 
 try:  # imported as the package viz (tests) or run as a script (viz/ on sys.path)
+    from viz.bootstrap import difference
     from viz.task_style import registry_order, task_label
 except ImportError:  # pragma: no cover - the script case
+    from bootstrap import difference  # type: ignore[no-redef]
     from task_style import registry_order, task_label  # type: ignore[no-redef]
 
 MODES = {"te": "w/ TE", "no_te": "w/o TE"}
@@ -240,6 +243,32 @@ def confusion_tables(rows: dict[str, Row], mode: str = "te") -> str:
     return "\n\n".join(blocks)
 
 
+def comparison_table(rows: dict[str, Row], pairs: list[tuple[str, str]], tasks: list[str]) -> str:
+    """For each pair (a, b): b - a of the mean success per task and mode both rows have, with the two-level
+    bootstrap's 95% interval over training seeds and episodes (``viz/bootstrap.py``), P(b > a) and P(b < a)."""
+    lines = [
+        "| a | b | task | mode | a | b | b - a | 95% interval | P(b > a) / P(b < a) |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for a, b in pairs:
+        for t in tasks:
+            for m in MODES:
+                sides = []
+                for name in (a, b):
+                    runs = [r for r in rows[name].runs.get(t, []) if m in r.summary[t]]
+                    sides.append(([r.summary[t][m]["success"]["mean"] for r in runs],
+                                  [r.summary[t][m]["episodes"] for r in runs]))  # fmt: skip
+                if not sides[0][0] or not sides[1][0]:
+                    continue
+                d = difference(*sides)
+                means = [f"{statistics.fmean(r):.2f} ({len(r)} seed{'s' * (len(r) > 1)})" for r, _ in sides]
+                lines.append(
+                    f"| {a} | {b} | {task_label(t)} | {MODES[m]} | {means[0]} | {means[1]} | {d.estimate:+.2f} "
+                    f"| [{d.low:+.2f}, {d.high:+.2f}] | {d.p_b_better:.3f} / {d.p_b_worse:.3f} |"
+                )
+    return "\n".join(lines)
+
+
 def _task_axes(tasks: list[str]) -> tuple[Figure, list]:
     """One 6x4-inch panel per task, ``PANELS_PER_LINE`` to a line (unused panels of the last line hidden)."""
     cols = min(len(tasks), PANELS_PER_LINE)
@@ -299,10 +328,19 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("folder", type=Path, help="study folder (<row>/seed<k>/eval.json)")
     parser.add_argument("--out", type=Path, default=None, help="output folder (default <folder>/figures)")
+    parser.add_argument(
+        "--compare", nargs=2, action="append", default=[], metavar=("A", "B"),
+        help="also tabulate B - A per task and mode with a bootstrap 95%% interval (repeatable; row names as in "
+        "study.md, e.g. --compare act_separate_d256_long mae_act_ukh_d256_long)",
+    )  # fmt: skip
     args = parser.parse_args(argv)
     rows = load_study(args.folder)
     if not rows:
         raise SystemExit(f"error: no <row>/seed<k>/eval.json under {args.folder}; run scripts/study_row.sh first")
+    unknown = sorted({name for pair in args.compare for name in pair} - set(rows))
+    if unknown:
+        raise SystemExit(f"error: --compare names no row of {args.folder}: {', '.join(unknown)}; "
+                         f"the rows are {', '.join(rows)}")  # fmt: skip
     tasks = registry_order(t for row in rows.values() for t in row.runs)
     out = args.out or args.folder / "figures"
     out.mkdir(parents=True, exist_ok=True)
@@ -316,6 +354,12 @@ def main(argv: list[str] | None = None) -> None:
     if accuracy:
         sections += ["## Prototype accuracy (share of control steps, mean ± std over training seeds)", accuracy]
         sections += ["## Prototype confusion with TE (share of the true task's control steps)", confusion_tables(rows)]
+    if args.compare:
+        sections += [
+            "## Differences between rows (b - a; 95% interval of a two-level bootstrap over training seeds and "
+            "episodes, narrower than the truth with 2-3 seeds: viz/bootstrap.py)",
+            comparison_table(rows, [tuple(p) for p in args.compare], tasks),
+        ]
     text = "\n\n".join(sections)
     (out / "study.md").write_text(text + "\n")
     curves_figure(rows, tasks).savefig(out / "curves.png", dpi=120)
