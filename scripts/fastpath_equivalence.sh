@@ -6,6 +6,9 @@
 # table with Wilson 95% intervals:
 #
 #   bash scripts/fastpath_equivalence.sh            # ~2 h on a 2-core CPU: collect, train x 2, eval x 2
+#   bash scripts/fastpath_equivalence.sh state      # the multi-task state-only case (where bf16 gains 1.6x a
+#                                                   # step, bench/train.py --study): study/mae_act_ukh_d256 seed 0
+#                                                   # with train.amp=true beside its fp32 run of the second study
 #
 # Environment knobs (defaults are the study's): EPISODES (demonstrations, 50), STEPS (train.steps, 2000),
 # EVAL_EPISODES (per evaluation seed, 50; 2 seeds), EVAL_EVERY (selection rollouts, 500), OUT
@@ -18,6 +21,13 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 BIN=.venv/bin
+if [ "${1:-}" = state ]; then  # ~45 min beside another job: train 3000 steps in bf16, evaluate 100 episodes x 2 modes
+  out=${OUT:-results/fastpath-state}
+  OUT="$out" RUNS=${RUNS:-runs/fastpath-state} COMMAND="bash scripts/fastpath_equivalence.sh state; study_row.sh" \
+    bash scripts/study_row.sh study/mae_act_ukh_d256 0 train.amp=true
+  $BIN/python viz/fastpath.py results/cpu-study-2/mae_act_ukh_d256/seed0 "$out/mae_act_ukh_d256/seed0" --out "$out"
+  exit 0
+fi
 EPISODES=${EPISODES:-50}
 STEPS=${STEPS:-2000}
 EVAL_EPISODES=${EVAL_EPISODES:-50}

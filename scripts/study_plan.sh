@@ -10,19 +10,23 @@
 # screen; the 12000-step rows of unified ACT (drifts to transfer cube: insertion 0.12 at step 12000) and MAE-ACT
 # (insertion 0.51, cube 1.00), seeds 0-2 (seed 2's last.pt not evaluated yet: rerunning its row does only that);
 # separate ACT at 12000 steps, seed 0 (insertion 0.46 selected, cube 1.00) and insertion seed 1 (0.56; separate
-# insertion 0.51 ± 0.05). Next: separate ACT's 12000-step insertion seed 2 and cube seeds 1-2, then the screens.
+# insertion 0.51 ± 0.05). Next: separate ACT's 12000-step insertion seed 2 and cube seeds 1-2; then which of
+# MAE-ACT's mechanisms keeps insertion at 12000 steps (U+H: without K; U: without K and the task heads); then the
+# screens.
 # Every row also evaluates last.pt when the selection picked an earlier step (ALSO_LAST=1).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 export ALSO_LAST=1
 QUEUE_A=(
   "study/mae_act_ukh_d256_long 2" "study/act_separate_insertion_d256_long 2"              # H2 replication
+  "study/mae_act_uh_d256_long 0"                                                          # which mechanism: no K
   "study/act_unified_d256_pcgrad 0" "study/mae_act_ukh_d256_free_bits 0"                  # H3, H5 screens
   "study/act_unified_d128 0" "study/mae_act_ukh_d128 0"                                   # H1 at D 128
 )
 QUEUE_B=(
   "study/act_unified_d256_long 2" "study/act_separate_transfer_cube_d256_long 1"          # H2 replication
   "study/act_separate_transfer_cube_d256_long 2"
+  "study/mae_act_u_d256_long 0"                                                           # which mechanism: no K, H
   "study/act_unified_d256_presence 0"                                                     # H4 screen
   "study/act_separate_insertion_d128 0" "study/act_separate_transfer_cube_d128 0"          # H1 at D 128
   "study/mae_act_ukh_d256_pcgrad 0"                                                       # H3

@@ -136,6 +136,10 @@ def _selected_at_the_end_is_last(rows: dict[str, Row]) -> None:
                 last_row.runs[task] = sorted(last_runs, key=lambda r: r.seed)
 
 
+def _seeds(n: int) -> str:
+    return f"{n} seed" + "s" * (n != 1)
+
+
 def _stat(values: list[float]) -> str:
     if not values:
         return "-"
@@ -261,7 +265,7 @@ def comparison_table(rows: dict[str, Row], pairs: list[tuple[str, str]], tasks: 
                 if not sides[0][0] or not sides[1][0]:
                     continue
                 d = difference(*sides)
-                means = [f"{statistics.fmean(r):.2f} ({len(r)} seed{'s' * (len(r) > 1)})" for r, _ in sides]
+                means = [f"{statistics.fmean(r):.2f} ({_seeds(len(r))})" for r, _ in sides]
                 lines.append(
                     f"| {a} | {b} | {task_label(t)} | {MODES[m]} | {means[0]} | {means[1]} | {d.estimate:+.2f} "
                     f"| [{d.low:+.2f}, {d.high:+.2f}] | {d.p_b_better:.3f} / {d.p_b_worse:.3f} |"
@@ -291,7 +295,7 @@ def curves_figure(rows: dict[str, Row], tasks: list[str]) -> Figure:
             steps = sorted(set.intersection(*[{s for s, _ in r.curves[task]} for r in runs]))
             table = [[dict(r.curves[task])[s] for r in runs] for s in steps]
             mean = [statistics.fmean(v) for v in table]
-            line = ax.plot(steps, mean, marker="o", color=colors[name], label=f"{name} ({len(runs)} seeds)")[0]
+            line = ax.plot(steps, mean, marker="o", color=colors[name], label=f"{name} ({_seeds(len(runs))})")[0]
             ax.fill_between(steps, [min(v) for v in table], [max(v) for v in table], color=line.get_color(), alpha=0.15)
         ax.set_title(f"{task_label(task)}: selection rollouts (TE)")
         ax.set_xlabel("training step")
