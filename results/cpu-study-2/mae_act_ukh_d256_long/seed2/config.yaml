@@ -5,7 +5,7 @@ paper_row: mae_act_ukh
 base: []
 out: /work/main/runs/cpu-study-2/mae_act_ukh_d256_long/seed2
 logger: csv
-resume: false
+resume: true
 data:
   tasks:
   - transfer_cube
