@@ -7,12 +7,10 @@
 #   bash scripts/study_plan.sh figures   # figures/study.md (with the verdict's row differences), curves, bars
 #
 # Done so far (results/cpu-study-2/README.md): the D 256 core rows, 3 training seeds each; the teacher-selection
-# screen; the 12000-step rows of unified ACT (drifts to transfer cube: insertion 0.12 at step 12000) and MAE-ACT
-# (insertion 0.51, cube 1.00), seeds 0-2 (seed 2's last.pt not evaluated yet: rerunning its row does only that);
-# separate ACT at 12000 steps, seed 0 (insertion 0.46 selected, cube 1.00) and insertion seed 1 (0.56; separate
-# insertion 0.51 ± 0.05). Next: separate ACT's 12000-step insertion seed 2 and cube seeds 1-2; then which of
-# MAE-ACT's mechanisms keeps insertion at 12000 steps (U+H: without K; U: without K and the task heads); then the
-# screens.
+# screen; the 12000-step rows of unified ACT, MAE-ACT U+K+H and separate ACT, 3 seeds each (separate ACT's transfer
+# cube: seeds 0-1), every last.pt evaluated; the image variant's 120x160 episodes (data/images_120x160). Finished
+# rows are skipped. Next: separate ACT's cube seed 2; which of MAE-ACT's mechanisms keeps insertion at 12000 steps
+# (U+H: without K; U: without K and the task heads); then the screens.
 # Every row also evaluates last.pt when the selection picked an earlier step (ALSO_LAST=1).
 set -euo pipefail
 cd "$(dirname "$0")/.."
