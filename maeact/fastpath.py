@@ -6,7 +6,8 @@ and gains most (a training step 2.5x faster than fp32 at the reference shape and
 channels-last on this project's 2-core Sapphire Rapids, `bench/compare.py`), while the state-only policies'
 matrices are small (D 128-256, ~20 tokens): the state-only mini's step is 105 ms in fp32 and 108 ms under bf16
 (`bench/floor.py`), and every state-only result of this project (the CPU studies) was measured in fp32, so
-``auto`` keeps them there.
+``auto`` keeps them there while those studies run. A multi-task state-only row gains 1.6x a step in bf16 and
+learns the same (`results/fastpath-state`): a new study sets ``train.amp=true``.
 channels-last memory format serves the convolutions, so ``auto`` turns it on for image policies. An explicit
 true/false always wins. `resolve_fast_path` writes the decision into the recipe before the run folder's
 config.yaml is written, so the record says what ran.
