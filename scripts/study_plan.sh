@@ -7,9 +7,9 @@
 #   bash scripts/study_plan.sh figures   # figures/study.md (with the verdict's row differences), curves, bars
 #
 # Done so far (results/cpu-study-2/README.md): the D 256 core rows, 3 training seeds each; the teacher-selection
-# screen; the 12000-step rows of unified ACT, MAE-ACT U+K+H and separate ACT, 3 seeds each (separate ACT's transfer
-# cube: seeds 0-1), every last.pt evaluated; the image variant's 120x160 episodes (data/images_120x160). Finished
-# rows are skipped. Next: separate ACT's cube seed 2; which of MAE-ACT's mechanisms keeps insertion at 12000 steps
+# screen; the 12000-step rows of unified ACT, MAE-ACT U+K+H and separate ACT, 3 seeds each, every last.pt
+# evaluated; the image variant's 120x160 episodes (data/images_120x160). Finished rows are skipped.
+# Next: which of MAE-ACT's mechanisms keeps insertion at 12000 steps
 # (U+H: without K; U: without K and the task heads); then the screens.
 # Every row also evaluates last.pt when the selection picked an earlier step (ALSO_LAST=1).
 set -euo pipefail
