@@ -247,6 +247,11 @@ def confusion_tables(rows: dict[str, Row], mode: str = "te") -> str:
     return "\n\n".join(blocks)
 
 
+def _rates_and_episodes(runs: list[Run], task: str, mode: str) -> tuple[list[float], list[int]]:
+    """Each run's success rate (:func:`cell_values`) and its episode count, for the runs that have the mode."""
+    return cell_values(runs, task, mode), [r.summary[task][mode]["episodes"] for r in runs if mode in r.summary[task]]
+
+
 def comparison_table(rows: dict[str, Row], pairs: list[tuple[str, str]], tasks: list[str]) -> str:
     """For each pair (a, b): b - a of the mean success per task and mode both rows have, with the two-level
     bootstrap's 95% interval over training seeds and episodes (``viz/bootstrap.py``), P(b > a) and P(b < a)."""
@@ -257,11 +262,7 @@ def comparison_table(rows: dict[str, Row], pairs: list[tuple[str, str]], tasks: 
     for a, b in pairs:
         for t in tasks:
             for m in MODES:
-                sides = []
-                for name in (a, b):
-                    runs = [r for r in rows[name].runs.get(t, []) if m in r.summary[t]]
-                    sides.append(([r.summary[t][m]["success"]["mean"] for r in runs],
-                                  [r.summary[t][m]["episodes"] for r in runs]))  # fmt: skip
+                sides = [_rates_and_episodes(rows[name].runs.get(t, []), t, m) for name in (a, b)]
                 if not sides[0][0] or not sides[1][0]:
                     continue
                 d = difference(*sides)
