@@ -3,13 +3,25 @@
 from __future__ import annotations
 
 import os
+import shutil
+import socket
+import subprocess
+import threading
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 import pytest
 import torch
 
 from maeact.config import load_recipe
-from maeact.data.dataset import TaskDatasets, action_chunks, resize_frames, split_episodes
+from maeact.data.dataset import (
+    TaskDatasets,
+    _build_cache,
+    action_chunks,
+    find_sources,
+    resize_frames,
+    split_episodes,
+)
 from maeact.data.hdf5 import list_episodes, read_episode
 from maeact.data.normalize import STD_MIN
 
@@ -107,6 +119,44 @@ def test_cache_is_reused_and_invalidated(tiny_dataset_root, tmp_path):
         assert TaskDatasets.build(data, chunk_size=10, observation="state", progress=False).cache != first.cache
     finally:
         os.utime(src, ns=(st.st_atime_ns, st.st_mtime_ns))
+
+
+def test_concurrent_builds_of_one_cache_both_succeed(tiny_dataset_root, tmp_path):
+    """Two study queues starting on the same data at once once crashed on each other's build folder."""
+    data = _data_cfg(tiny_dataset_root, tmp_path)
+    start = threading.Barrier(2)
+
+    def build():
+        start.wait()
+        return TaskDatasets.build(data, chunk_size=10, observation="state", progress=False)
+
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        first, second = pool.map(lambda _: build(), range(2))
+    assert first.cache == second.cache and (first.cache / "done.json").is_file()
+    assert torch.equal(first.rows["train"][0]["action"], second.rows["train"][0]["action"])
+    assert [p.name for p in first.cache.parent.iterdir()] == [first.cache.name]  # no build folder left
+
+
+def test_a_build_that_loses_the_race_keeps_the_winners_cache(tiny_dataset_root, tmp_path):
+    data = _data_cfg(tiny_dataset_root, tmp_path)
+    winner = TaskDatasets.build(data, chunk_size=10, observation="state", progress=False)
+    stamp = (winner.cache / "done.json").stat().st_mtime_ns
+    # a run that found no cache when it started finishes its own build after the winner's rename
+    _build_cache(winner.cache, find_sources(data), [], None, 10, progress=False)
+    assert (winner.cache / "done.json").stat().st_mtime_ns == stamp
+    assert [p.name for p in winner.cache.parent.iterdir()] == [winner.cache.name]
+
+
+def test_a_killed_build_is_swept_by_the_next(tiny_dataset_root, tmp_path):
+    data = _data_cfg(tiny_dataset_root, tmp_path)
+    first = TaskDatasets.build(data, chunk_size=10, observation="state", progress=False)
+    dead = subprocess.Popen(["true"])
+    dead.wait()
+    leftover = first.cache.parent / f"{first.cache.name}.building-{socket.gethostname()}-{dead.pid}-x1"
+    leftover.mkdir()
+    shutil.rmtree(first.cache)
+    TaskDatasets.build(data, chunk_size=10, observation="state", progress=False)
+    assert not leftover.exists() and (first.cache / "done.json").is_file()
 
 
 def test_missing_dataset_folder_error(tmp_path):

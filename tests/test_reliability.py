@@ -301,4 +301,4 @@ def test_every_bad_input_is_one_clean_line(bad_inputs):
     print(f"\nbad inputs tried: {len(cases)}, clean one-line errors: {len(cases) - len(failures)}")
     assert not failures, "\n".join(failures)
     for name in ("truncated", "random", "nan", "shape"):
-        assert not list((tmp / f"cache_{name}").glob("*.building")), f"{name}: a failed cache build left files"
+        assert not list((tmp / f"cache_{name}").glob("*.building*")), f"{name}: a failed cache build left files"

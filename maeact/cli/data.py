@@ -88,7 +88,7 @@ def _run_cache(args: argparse.Namespace) -> None:
             info = json.loads(meta.read_text())
             what = f"tasks {info['tasks']}, cameras {info['cameras'] or 'none'}, chunk {info['chunk_size']}"
         else:
-            what = "incomplete (an interrupted build)"
+            what = "being built, or an interrupted build"
         print(f"{entry.name}  {size / 2**20:8.1f} MiB  {what}")
         if args.clear:
             shutil.rmtree(entry)

@@ -12,7 +12,10 @@ from __future__ import annotations
 import hashlib
 import json
 import logging
+import os
 import shutil
+import socket
+import tempfile
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -201,9 +204,17 @@ def _episode_rows(path: Path, task_id: int, episode: int, slots, cameras, size, 
 
 
 def _build_cache(cache: Path, sources: list[SourceEpisodes], cameras, size, chunk: int, progress: bool) -> None:
-    """Write every (task, split) as a memmapped TensorDict; the folder appears only when complete."""
-    tmp = cache.with_name(cache.name + ".building")
-    shutil.rmtree(tmp, ignore_errors=True)
+    """Write every (task, split) as a memmapped TensorDict; the folder appears only when complete.
+
+    Each build writes into its own ``<key>.building-<host>-<pid>-*`` folder and renames it into place, so two
+    runs that start on the same data at once (two study queues) both succeed: the first rename wins and the
+    other run discards its copy and uses the winner's.
+    """
+    cache.parent.mkdir(parents=True, exist_ok=True)
+    _sweep_dead_builds(cache)
+    tmp = Path(
+        tempfile.mkdtemp(prefix=f"{cache.name}{_BUILDING}{socket.gethostname()}-{os.getpid()}-", dir=cache.parent)
+    )
     tasks = [s.task for s in sources]
     slots = object_slots(tasks)
     total = sum(len(s.train) + len(s.val) for s in sources)
@@ -229,9 +240,39 @@ def _build_cache(cache: Path, sources: list[SourceEpisodes], cameras, size, chun
         "episodes": {s.task: {sp: [str(p) for p in getattr(s, sp)] for sp in SPLITS} for s in sources},
     }
     (tmp / "done.json").write_text(json.dumps(meta, indent=2))
-    shutil.rmtree(cache, ignore_errors=True)
-    tmp.rename(cache)
+    if cache.is_dir() and not (cache / "done.json").is_file():
+        shutil.rmtree(cache, ignore_errors=True)  # an incomplete folder of an older layout
+    try:
+        tmp.rename(cache)
+    except OSError:
+        shutil.rmtree(tmp, ignore_errors=True)
+        if not (cache / "done.json").is_file():
+            raise
+        log.info("dataset cache %s was built by another run at the same time; using it", cache)
+        return
     log.info("dataset cache written to %s", cache)
+
+
+_BUILDING = ".building-"
+
+
+def _sweep_dead_builds(cache: Path) -> None:
+    """Remove build folders of this cache that a killed run on this host left behind (kill -9 skips cleanup)."""
+    host = socket.gethostname()
+    for leftover in cache.parent.glob(f"{cache.name}{_BUILDING}{host}-*"):
+        pid = leftover.name[len(f"{cache.name}{_BUILDING}{host}-") :].split("-", 1)[0]
+        if pid.isdigit() and not _process_alive(int(pid)):
+            shutil.rmtree(leftover, ignore_errors=True)
+
+
+def _process_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
 
 
 def _render_settings(folder: Path) -> dict:
