@@ -12,7 +12,8 @@
 #    curves) and the wall times into results/cpu-study-2/<recipe name>/seed<k>/ (no checkpoints in git).
 # With ALSO_LAST=1 it also evaluates last.pt (temporal ensemble, the same 100 episodes) into .../seed<k>/last/
 # when the selection picked an earlier step: what the run's final weights do, beside what the selection picked. Rerunning a finished row skips training
-# and any evaluation already newer than its checkpoint.
+# and any evaluation already newer than its checkpoint; a row whose results are in OUT but whose run folder is
+# gone (a fresh machine) is skipped unless FORCE=1.
 #
 # Another study reuses it through the environment: OUT (results root, default results/cpu-study-2), RUNS (run
 # root, default runs/cpu-study-2), COMMAND (how timing.txt names the command, default this script).
@@ -26,6 +27,10 @@ COMMAND=${COMMAND:-bash scripts/study_row.sh}
 name=${recipe#*/}
 run="$RUNS/$name/seed$seed"
 dest="$OUT/$name/seed$seed"
+if [ -f "$dest/eval.json" ] && [ -f "$dest/timing.txt" ] && [ ! -d "$run" ] && [ -z "${FORCE:-}" ]; then
+  echo "$recipe seed $seed: done (results in $dest; its run folder is not on this machine); FORCE=1 reruns it"
+  exit 0
+fi
 mkdir -p "$dest"
 export OMP_NUM_THREADS=1 MKL_NUM_THREADS=1  # one core per job; two jobs side by side on 2 cores
 t0=$(date +%s)
