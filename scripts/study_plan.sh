@@ -10,7 +10,8 @@
 # screen; the 12000-step rows of unified ACT, MAE-ACT U+K+H and separate ACT, 3 seeds each, every last.pt
 # evaluated. A row whose results are already in
 # results/cpu-study-2 is skipped, on a fresh machine too (study_row.sh; FORCE=1 reruns it).
-# Next: which of MAE-ACT's mechanisms keeps insertion at 12000 steps
+# Also done: U and U+H at 12000 steps (seed 0) and the free-bits, presence and PCGrad screens (seed 0).
+# Next: seeds 1-2 of which of MAE-ACT's mechanisms keeps insertion at 12000 steps
 # (U+H: without K; U: without K and the task heads; their recipes train in bf16 autocast, shown to learn the same
 # as fp32 for two-task state-only rows in results/fastpath-state); then the screens, one training seed each at
 # 3000 steps, also in bf16 (train.amp=true, recorded in each row's timing.txt and config.yaml).
@@ -20,13 +21,11 @@ cd "$(dirname "$0")/.."
 export ALSO_LAST=1
 BF16=train.amp=true  # the screens' precision (see above)
 QUEUE_A=(
-  "study/mae_act_uh_d256_long 0"                                                          # which mechanism: no K
-  "study/act_unified_d256_pcgrad 0 $BF16" "study/mae_act_ukh_d256_free_bits 0 $BF16"                  # H3, H5 screens
+  "study/mae_act_uh_d256_long 1" "study/mae_act_uh_d256_long 2"                          # which mechanism: no K
   "study/act_unified_d128 0 $BF16" "study/mae_act_ukh_d128 0 $BF16"                                   # H1 at D 128
 )
 QUEUE_B=(
-  "study/mae_act_u_d256_long 0"                                                           # which mechanism: no K, H
-  "study/act_unified_d256_presence 0 $BF16"                                                     # H4 screen
+  "study/mae_act_u_d256_long 1" "study/mae_act_u_d256_long 2"                            # which mechanism: no K, H
   "study/act_separate_insertion_d128 0 $BF16" "study/act_separate_transfer_cube_d128 0 $BF16"          # H1 at D 128
   "study/mae_act_ukh_d256_pcgrad 0 $BF16"                                                       # H3
 )
