@@ -212,9 +212,7 @@ def _build_cache(cache: Path, sources: list[SourceEpisodes], cameras, size, chun
     """
     cache.parent.mkdir(parents=True, exist_ok=True)
     _sweep_dead_builds(cache)
-    tmp = Path(
-        tempfile.mkdtemp(prefix=f"{cache.name}{_BUILDING}{socket.gethostname()}-{os.getpid()}-", dir=cache.parent)
-    )
+    tmp = Path(tempfile.mkdtemp(prefix=f"{_build_prefix(cache)}{os.getpid()}-", dir=cache.parent))
     tasks = [s.task for s in sources]
     slots = object_slots(tasks)
     total = sum(len(s.train) + len(s.val) for s in sources)
@@ -241,7 +239,7 @@ def _build_cache(cache: Path, sources: list[SourceEpisodes], cameras, size, chun
     }
     (tmp / "done.json").write_text(json.dumps(meta, indent=2))
     if cache.is_dir() and not (cache / "done.json").is_file():
-        shutil.rmtree(cache, ignore_errors=True)  # an incomplete folder of an older layout
+        shutil.rmtree(cache, ignore_errors=True)  # a folder without done.json is not a cache: replace it
     try:
         tmp.rename(cache)
     except OSError:
@@ -253,25 +251,27 @@ def _build_cache(cache: Path, sources: list[SourceEpisodes], cameras, size, chun
     log.info("dataset cache written to %s", cache)
 
 
-_BUILDING = ".building-"
+def _build_prefix(cache: Path) -> str:
+    """Name prefix of this host's build folders of `cache`; the builder's pid follows it."""
+    return f"{cache.name}.building-{socket.gethostname()}-"
 
 
 def _sweep_dead_builds(cache: Path) -> None:
     """Remove build folders of this cache that a killed run on this host left behind (kill -9 skips cleanup)."""
-    host = socket.gethostname()
-    for leftover in cache.parent.glob(f"{cache.name}{_BUILDING}{host}-*"):
-        pid = leftover.name[len(f"{cache.name}{_BUILDING}{host}-") :].split("-", 1)[0]
+    prefix = _build_prefix(cache)
+    for leftover in cache.parent.glob(f"{prefix}*"):
+        pid = leftover.name[len(prefix) :].split("-", 1)[0]
         if pid.isdigit() and not _process_alive(int(pid)):
             shutil.rmtree(leftover, ignore_errors=True)
 
 
 def _process_alive(pid: int) -> bool:
     try:
-        os.kill(pid, 0)
+        os.kill(pid, 0)  # signal 0: only asks whether the process exists
     except ProcessLookupError:
         return False
     except PermissionError:
-        return True
+        pass  # it exists, owned by another user
     return True
 
 
