@@ -45,11 +45,13 @@ MINI = (
     Case("mini state, 2 tasks (MAE U+K+H)", "mini/mae_act_ukh", 30),
     Case("mini images 60x80, 1 task", "mini/act_separate_transfer_cube_images", 10),
 )
-STUDY = (  # the second study's state-only D 256 rows, fp32 (as they were trained) and under bf16 autocast
+STUDY = (  # the second study's state-only D 256 rows, fp32 (as they were trained) and under bf16 autocast,
+    # and the six-task study's MAE-ACT row (6 x batch_size samples a step)
     Case("study state D 256, 1 task, fp32", "study/act_separate_insertion_d256", 20, ("train.amp=false",)),
     Case("study state D 256, 1 task, bf16", "study/act_separate_insertion_d256", 20, ("train.amp=true",)),
     Case("study state D 256, 2 tasks, fp32", "study/mae_act_ukh_d256", 10, ("train.amp=false",)),
     Case("study state D 256, 2 tasks, bf16", "study/mae_act_ukh_d256", 10, ("train.amp=true",)),
+    Case("study state D 256, 6 tasks, bf16", "mini/mae_act_ukh_six", 10, ("train.amp=true",)),
 )
 REFERENCE = Case("reference ACT, 480x640", "act_separate_transfer_cube", 3)
 

@@ -5,20 +5,25 @@
 #
 #   bash scripts/six_tasks.sh                                    # prints the plan
 #   bash scripts/six_tasks.sh collect                            # 50 scripted episodes per task into data/
+#   bash scripts/six_tasks.sh reuse                              # link the runs another study already made
 #   bash scripts/six_tasks.sh row <recipe> <seed> [key=value ...]  # one row x training seed
-#   bash scripts/six_tasks.sh run [seed ...]                     # collect, every row x seed (default 0 1) as two
-#                                                                # queues side by side, then the figures
+#   bash scripts/six_tasks.sh run [seed ...]                     # collect, reuse, every row x seed (default 0 1)
+#                                                                # as two queues side by side, then the figures
 #   bash scripts/six_tasks.sh figures                            # study.md, curves, bars, confusion heat maps
 #
 # The tasks are the recipes' (the registry's), never named here. Every step is resumable: collect skips finished
 # episodes, a row continues from its last.pt. A row's results (eval.json with the prototype's confusion matrix,
 # table.md, config.yaml, the metrics CSVs, wall times) go to results/six-tasks/<row>/seed<k>/ (no checkpoints).
+# A row x seed whose exact configuration another study already ran (REUSE_FROM, default results/cpu-study-2: the
+# separate rows of its two tasks, a separate policy seeing only its own objects) is a symlink to that run, not a
+# retraining (scripts/reuse_runs.py compares the recorded config.yaml); study_row.sh then skips it as done.
 set -euo pipefail
 SELF="$(cd "$(dirname "$0")" && pwd)/$(basename "$0")"
 cd "$(dirname "$0")/.."
 BIN=.venv/bin
 OUT=${OUT:-results/six-tasks}
 RUNS=${RUNS:-runs/six-tasks}
+REUSE_FROM=${REUSE_FROM:-results/cpu-study-2}
 export OMP_NUM_THREADS=1 MKL_NUM_THREADS=1  # one core per job; two jobs side by side on 2 cores
 
 tasks() { $BIN/python -c "from maeact.config import load_recipe; print(*load_recipe('mini/act_unified_six').data.tasks)"; }
@@ -34,6 +39,11 @@ collect() {  # as the second study's data: 50 episodes per task, seeds 0-49, no 
   for t in $(tasks); do
     $BIN/maeact collect --task "$t" --episodes 50 --out "data/sim_${t}_scripted" --cameras ""
   done
+}
+
+reuse() {  # every row's runs that another study made with the same configuration, linked into this study
+  local recipe
+  for recipe in $(rows); do $BIN/python scripts/reuse_runs.py "$recipe" "$REUSE_FROM" --into "$OUT"; done
 }
 
 row() {  # one row x training seed: the second study's row script, into this study's folders
@@ -71,11 +81,13 @@ plan() {  # every row x seed, the longest (unified) first, alternating between t
 
 case "${1:-}" in
   collect) collect ;;
+  reuse) reuse ;;
   row) shift; row "$@" ;;
   figures) figures ;;
   run)
     shift; seeds=("$@"); [ ${#seeds[@]} -gt 0 ] || seeds=(0 1)
     collect
+    reuse
     plan "${seeds[@]}"
     mkdir -p logs
     queue "${A[@]}" > logs/six_tasks_a.log 2>&1 &
@@ -84,7 +96,10 @@ case "${1:-}" in
     figures ;;
   "")
     plan 0 1
-    echo "tasks: $(tasks)"; printf 'queue A: %s\n' "${A[@]}"; printf 'queue B: %s\n' "${B[@]}" ;;
-  *) echo "usage: bash scripts/six_tasks.sh [collect | row <recipe> <seed> [key=value ...] | run [seed ...] | figures]" >&2
+    echo "tasks: $(tasks)"; printf 'queue A: %s\n' "${A[@]}"; printf 'queue B: %s\n' "${B[@]}"
+    for done in "$OUT"/*/seed*/eval.json; do  # what is already there (run or reused) is skipped by the queues
+      [ -f "$done" ] && echo "done: $(dirname "$done")$([ -L "$(dirname "$done")" ] && echo " (reused: $(readlink "$(dirname "$done")"))")"
+    done ;;
+  *) echo "usage: bash scripts/six_tasks.sh [collect | reuse | row <recipe> <seed> [key=value ...] | run [seed ...] | figures]" >&2
      exit 2 ;;
 esac

@@ -27,6 +27,10 @@ COMMAND=${COMMAND:-bash scripts/study_row.sh}
 name=${recipe#*/}
 run="$RUNS/$name/seed$seed"
 dest="$OUT/$name/seed$seed"
+if [ -L "$dest" ] && [ -n "${FORCE:-}" ]; then  # scripts/reuse_runs.py's link: writing through it edits the other study
+  echo "$recipe seed $seed: $dest links to another study's run ($(readlink "$dest")); remove the link to retrain it here" >&2
+  exit 2
+fi
 if [ -f "$dest/eval.json" ] && [ -f "$dest/timing.txt" ] && [ ! -d "$run" ] && [ -z "${FORCE:-}" ]; then
   echo "$recipe seed $seed: done (results in $dest; its run folder is not on this machine); FORCE=1 reruns it"
   exit 0

@@ -1,4 +1,4 @@
-"""The study's row script on a fresh machine: committed results are not trained again."""
+"""The study scripts: committed results are not trained again, and runs another study made are reused, not copied."""
 
 from __future__ import annotations
 
@@ -39,3 +39,56 @@ def test_force_reruns_a_row_with_committed_results(tmp_path):
     proc = _row(tmp_path, recipe="study/no_such_row", FORCE="1")  # goes on to train: fails fast on the name
     assert "done (results in" not in proc.stdout
     assert proc.returncode != 0 and "no_such_row" in proc.stderr
+
+
+def _finished_run(root: Path, row: str, recipe: str, seed: int, *overrides: str) -> Path:
+    """A finished run of ``recipe`` as another study committed it: the config.yaml training wrote, eval.json, timing."""
+    from maeact.config import load_recipe, to_yaml
+
+    run = root / row / f"seed{seed}"
+    run.mkdir(parents=True)
+    run_keys = [f"train.seed={seed}", "train.num_threads=1", f"out=runs/{row}/seed{seed}"]
+    config = load_recipe(recipe, [*run_keys, *overrides])
+    (run / "config.yaml").write_text(to_yaml(config))
+    (run / "eval.json").write_text("{}")
+    (run / "timing.txt").write_text("train_s 1\n")
+    return run
+
+
+def _reuse(recipe: str, root: Path, into: Path) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [str(ROOT / ".venv/bin/python"), str(ROOT / "scripts/reuse_runs.py"), recipe, str(root), "--into", str(into)],
+        capture_output=True, text=True, timeout=120, cwd=ROOT,
+    )  # fmt: skip
+
+
+def test_reuse_links_only_runs_of_the_same_configuration(tmp_path):
+    other = tmp_path / "cpu-study-2"
+    same = [_finished_run(other, "act_separate_insertion_d256", "study/act_separate_insertion_d256", s) for s in (0, 2)]
+    _finished_run(other, "act_separate_insertion_d128", "study/act_separate_insertion_d128", 1)  # another capacity
+    _finished_run(other, "act_separate_insertion_bf16", "study/act_separate_insertion_d256", 1, "train.amp=true")
+    (other / "act_separate_insertion_d256/seed1").mkdir()  # a row that never finished: no results to reuse
+    into = tmp_path / "six-tasks"
+    proc = _reuse("mini/act_separate_insertion_six", other, into)
+    assert proc.returncode == 0, proc.stderr
+    links = sorted((into / "act_separate_insertion_six").iterdir())
+    assert [p.name for p in links] == ["seed0", "seed2"]
+    assert all(p.is_symlink() and not Path(os.readlink(p)).is_absolute() for p in links)  # moves with the repo
+    assert [p.resolve() for p in links] == [r.resolve() for r in same]
+    assert proc.stdout.count("reused") == 2
+    again = _reuse("mini/act_separate_insertion_six", other, into)  # idempotent: nothing new, nothing replaced
+    assert again.returncode == 0 and again.stdout == ""
+    assert _reuse("mini/act_separate_stack_cube_six", other, into).stdout == ""  # another task: nothing matches
+
+
+def test_a_reused_row_is_done_and_force_refuses_to_write_through_the_link(tmp_path):
+    other = tmp_path / "other"
+    _finished_run(other, "act_separate_insertion_d256", "study/act_separate_insertion_d256", 0)
+    assert _reuse("mini/act_separate_insertion_six", other, tmp_path / "results").returncode == 0
+    skipped = _row(tmp_path, recipe="mini/act_separate_insertion_six")
+    assert skipped.returncode == 0 and "done (results in" in skipped.stdout
+    forced = _row(tmp_path, recipe="mini/act_separate_insertion_six", FORCE="1")
+    assert forced.returncode == 2 and "links to another study's run" in forced.stderr
+    assert sorted(p.name for p in (other / "act_separate_insertion_d256/seed0").iterdir()) == [
+        "config.yaml", "eval.json", "timing.txt"
+    ]  # fmt: skip
