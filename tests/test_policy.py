@@ -179,3 +179,43 @@ def test_docstring_examples_run():
     for module in (config, executors, policy, summary):
         result = doctest.testmod(module, optionflags=doctest.ELLIPSIS)
         assert result.attempted > 0 and result.failed == 0, module.__name__
+
+
+def _library_copy(policy):
+    """The same modules (shared weights) wrapped in the library's TensorDictModule."""
+    from tensordict.nn import TensorDictModule, TensorDictSequential
+
+    return TensorDictSequential(*(TensorDictModule(m.module, m.in_keys, m.out_keys) for m in policy.module))
+
+
+@pytest.mark.parametrize("train", [True, False])
+def test_policy_modules_write_what_the_library_writes_without_from_any(train, monkeypatch):
+    """PolicyModule only skips TensorDict.from_any (an identity for tensors, but a sys.path scan per output)."""
+    from tensordict import TensorDict as TD
+
+    cfg = tiny(queries="mixture", heads="task", num_tasks=3)
+    torch.manual_seed(0)
+    policy = build_policy(cfg).eval()
+    data = batch(cfg, train=train)
+    calls = []
+    original = TD.from_any.__func__
+    monkeypatch.setattr(TD, "from_any", classmethod(lambda cls, obj, **kw: calls.append(1) or original(cls, obj, **kw)))
+    with torch.no_grad():
+        torch.manual_seed(1)  # the posterior samples z when the action chunk is given
+        ours = policy(data.clone())
+        assert calls == []  # no output took the library's conversion
+        torch.manual_seed(1)
+        theirs = _library_copy(policy)(data.clone())
+    assert len(calls) == sum(len(m.out_keys) for m in policy.module)  # the library converts every output
+    assert set(ours.keys(True, True)) == set(theirs.keys(True, True))
+    for key in theirs.keys(True, True):
+        assert torch.equal(ours[key], theirs[key]), key
+
+
+def test_policy_module_with_an_output_tensordict_takes_the_library_path():
+    cfg = tiny()
+    first = build_policy(cfg).module[0]  # state tokens
+    data = batch(cfg, train=False)
+    out = first(data, tensordict_out=TensorDict())
+    assert set(out.keys(True, True)) == {tuple(k) if isinstance(k, tuple) else k for k in first.out_keys}
+    assert not any(k in data.keys(True, True) for k in first.out_keys)  # written to the given tensordict only

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from tensordict.nn import TensorDictModule, TensorDictSequential
+from tensordict.nn import TensorDictSequential
 from torch import nn
 
 from maeact.keys import (
@@ -31,6 +31,7 @@ from maeact.modules.cvae import LatentProjection, PosteriorEncoder
 from maeact.modules.embeddings import ExpertQueries, PositionalQueries
 from maeact.modules.heads import SharedHead, TaskHeads
 from maeact.modules.prototype import TaskPrototype
+from maeact.modules.tdmodule import PolicyModule
 from maeact.modules.transformer import EncoderInputs, TransformerDecoder, TransformerEncoder
 
 LATENT_TOKEN = ("latent", "token")
@@ -68,39 +69,39 @@ def build_policy(cfg: ModelConfig | Any) -> TensorDictSequential:
     dim = cfg.hidden_dim
     layer = {"dim": dim, "nheads": cfg.nheads, "ff_dim": cfg.ff_dim, "dropout": cfg.dropout}
     teacher = cfg.selection == "teacher"
-    modules: list[TensorDictModule] = []
+    modules: list[PolicyModule] = []
     if cfg.observation == "images":
         cams = [image_key(cam) for cam in cfg.cameras]
-        modules.append(TensorDictModule(ImageBackbone(cfg.backbone.weights), cams, [FEATURES]))
-        modules.append(TensorDictModule(ImageTokens(dim), [FEATURES], [OBS_TOKENS, OBS_POS]))
+        modules.append(PolicyModule(ImageBackbone(cfg.backbone.weights), cams, [FEATURES]))
+        modules.append(PolicyModule(ImageTokens(dim), [FEATURES], [OBS_TOKENS, OBS_POS]))
     else:
         assert cfg.env_state_dim is not None  # validated
-        modules.append(TensorDictModule(StateTokens(cfg.env_state_dim, dim), [ENV_STATE], [OBS_TOKENS, OBS_POS]))
+        modules.append(PolicyModule(StateTokens(cfg.env_state_dim, dim), [ENV_STATE], [OBS_TOKENS, OBS_POS]))
     posterior = PosteriorEncoder(
         cfg.qpos_dim, cfg.action_dim, cfg.chunk_size, cfg.latent_dim, num_layers=cfg.cvae_layers, **layer
     )
     modules += [
-        TensorDictModule(posterior, [QPOS, ACTION, ACTION_IS_PAD], [MU, LOGVAR, Z]),
-        TensorDictModule(LatentProjection(cfg.latent_dim, dim), [Z], [LATENT_TOKEN]),
-        TensorDictModule(
+        PolicyModule(posterior, [QPOS, ACTION, ACTION_IS_PAD], [MU, LOGVAR, Z]),
+        PolicyModule(LatentProjection(cfg.latent_dim, dim), [Z], [LATENT_TOKEN]),
+        PolicyModule(
             EncoderInputs(cfg.qpos_dim, dim), [LATENT_TOKEN, QPOS, OBS_TOKENS, OBS_POS], [ENC_TOKENS, ENC_POS]
         ),
-        TensorDictModule(TransformerEncoder(cfg.enc_layers, **layer), [ENC_TOKENS, ENC_POS], [MEMORY]),
+        PolicyModule(TransformerEncoder(cfg.enc_layers, **layer), [ENC_TOKENS, ENC_POS], [MEMORY]),
     ]
     if cfg.has_prototype:
-        modules.append(TensorDictModule(TaskPrototype(dim, cfg.num_tasks), [MEMORY], [TASK_LOGITS, TASK_PROBS]))
+        modules.append(PolicyModule(TaskPrototype(dim, cfg.num_tasks), [MEMORY], [TASK_LOGITS, TASK_PROBS]))
     if cfg.queries == "positional":
-        modules.append(TensorDictModule(PositionalQueries(cfg.chunk_size, dim), [MEMORY], [QUERIES]))
+        modules.append(PolicyModule(PositionalQueries(cfg.chunk_size, dim), [MEMORY], [QUERIES]))
     else:
         experts = ExpertQueries(cfg.num_tasks, cfg.chunk_size, dim, cfg.queries == "mixture", teacher)
-        modules.append(TensorDictModule(experts, [TASK_PROBS, TASK_ID], [QUERIES]))
+        modules.append(PolicyModule(experts, [TASK_PROBS, TASK_ID], [QUERIES]))
     decoder = TransformerDecoder(cfg.decoder_layers, **layer)
-    modules.append(TensorDictModule(decoder, [MEMORY, ENC_POS, QUERIES], [HIDDEN]))
+    modules.append(PolicyModule(decoder, [MEMORY, ENC_POS, QUERIES], [HIDDEN]))
     if cfg.heads == "shared":
-        modules.append(TensorDictModule(SharedHead(dim, cfg.action_dim), [HIDDEN], [ACTION_PRED, IS_PAD_PRED]))
+        modules.append(PolicyModule(SharedHead(dim, cfg.action_dim), [HIDDEN], [ACTION_PRED, IS_PAD_PRED]))
     else:
         heads = TaskHeads(dim, cfg.action_dim, cfg.num_tasks, teacher)
-        modules.append(TensorDictModule(heads, [HIDDEN, TASK_PROBS, TASK_ID], [ACTION_PRED, IS_PAD_PRED]))
+        modules.append(PolicyModule(heads, [HIDDEN, TASK_PROBS, TASK_ID], [ACTION_PRED, IS_PAD_PRED]))
     return TensorDictSequential(*modules)
 
 
