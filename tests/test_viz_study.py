@@ -166,3 +166,31 @@ def test_study_compare_tabulates_row_differences_and_names_unknown_rows(tmp_path
     assert "| 0.25 (3 seeds) | 0.65 (3 seeds) | +0.40 |" in line and line.endswith("| 1.000 / 0.000 |")
     with pytest.raises(SystemExit, match=r"--compare names no row .*: act_unified; the rows are act_unified_d256"):
         study.main([str(tmp_path), "--compare", "act_unified", "mae_act_ukh_d256"])
+
+
+def _episodes(folder: Path, row: str, seed: int, task: str, counts: list[int]) -> None:
+    rows = "".join(f"{500 * (i + 1)},{n}\n" for i, n in enumerate(counts))
+    (folder / row / f"seed{seed}" / "metrics" / "eval" / f"episodes_{task}.csv").write_text(rows)
+
+
+def test_curve_swing_against_the_independent_sampling_floor():
+    swing, floor, drop = study.curve_swing([(500, 0.2), (1000, 0.6), (1500, 0.4)], {500: 10, 1000: 10, 1500: 10})
+    assert swing == pytest.approx(0.3)  # (0.4 + 0.2) / 2
+    assert floor == pytest.approx((2 / 3.141592653589793) ** 0.5 * (2 * 0.4 * 0.6 / 10) ** 0.5)  # p = mean 0.4
+    assert drop == pytest.approx(0.2)  # peak 0.6, last 0.4
+    assert study.curve_swing([(1, 1.0), (2, 1.0)], {1: 10, 2: 10}) == (0.0, 0.0, 0.0)  # a flat, saturated curve
+
+
+def test_swing_table_over_seeds_needs_the_episode_counts(tmp_path):
+    for seed, curve in enumerate([[0.0, 0.4, 0.0], [0.2, 0.2, 0.2]]):
+        _run(tmp_path, "act_unified_d256_unstable", seed, {"insertion": 0.1}, {"insertion": curve})
+        _episodes(tmp_path, "act_unified_d256_unstable", seed, "insertion", [10, 10, 10])
+    _run(tmp_path, "act_unified_d256", 0, {"insertion": 0.1}, {"insertion": [0.0, 0.4]})  # no counts: no row
+    rows = study.load_study(tmp_path)
+    table = study.swing_table(rows, ["insertion"])
+    lines = [line for line in table.splitlines() if line.startswith("| act_unified")]
+    assert len(lines) == 1  # the run without episode counts has no floor to show
+    assert lines[0].startswith("| act_unified_d256_unstable | Peg Insertion | 2 seeds | 0.20 ± 0.20 |")
+    assert lines[0].endswith("| 0.20 ± 0.20 |")  # peak - last: 0.4 for seed 0, 0 for seed 1
+    study.main([str(tmp_path), "--out", str(tmp_path / "fig")])
+    assert "## Selection-curve swings" in (tmp_path / "fig" / "study.md").read_text()

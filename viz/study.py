@@ -9,8 +9,9 @@ row, as in the paper. Tasks come from the reports (any number, in the task regis
 Outputs (into ``--out``): ``study.md`` (success and reward-stage shares per task and mode, mean ± std over
 training seeds, with each seed's value and episode count), ``curves.png`` (selection-rollout success vs step,
 mean over seeds with a min-max band, separate vs unified side by side per task) and ``success.png`` (bars with
-the std over training seeds as error bars). ``--compare A B`` adds the difference of two rows per task and mode
-with a bootstrap interval over training seeds and episodes.
+the std over training seeds as error bars); study.md also tabulates how much each selection curve swings
+between points, against an independent-sampling floor. ``--compare A B`` adds the difference of two rows per task
+and mode with a bootstrap interval over training seeds and episodes.
 
     python viz/study.py results/cpu-study-2 --out results/cpu-study-2/figures
 """
@@ -19,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import itertools
 import json
 import math
 import re
@@ -55,6 +57,8 @@ class Run:
     """The eval.json's prototype confusion matrix (policies with a task prototype)."""
     final_step: int | None = None
     """The run's last training step (its recipe's ``train.steps``; None in a report without the recipe)."""
+    curve_episodes: dict[str, dict[int, float]] = field(default_factory=dict)
+    """task -> {step: episodes behind that selection point} (``eval/episodes_<task>.csv``)."""
 
 
 @dataclass
@@ -98,13 +102,15 @@ def load_study(folder: Path) -> dict[str, Row]:
         row_name, own = _row_and_task(run_dir.parent.name, report)
         row_name += "@last" if last else ""
         seed = int(run_dir.name.removeprefix("seed"))
-        curves = {}
+        curves, episodes = {}, {}
         for task in own:
             path = run_dir / "metrics" / "eval" / f"success_{task}.csv"
             curves[task] = _curve(path) if path.is_file() and not last else []
+            counts = run_dir / "metrics" / "eval" / f"episodes_{task}.csv"
+            episodes[task] = dict(_curve(counts)) if counts.is_file() and not last else {}
         summary = {t: report["summary"][t] for t in own}
         final = ((report.get("recipe") or {}).get("train") or {}).get("steps")
-        run = Run(seed, summary, curves, report.get("checkpoint_step"), report.get("confusion"), final)
+        run = Run(seed, summary, curves, report.get("checkpoint_step"), report.get("confusion"), final, episodes)
         row = rows.setdefault(row_name, Row(row_name))
         for task in own:
             row.runs.setdefault(task, []).append(run)
@@ -274,6 +280,43 @@ def comparison_table(rows: dict[str, Row], pairs: list[tuple[str, str]], tasks: 
     return "\n".join(lines)
 
 
+def curve_swing(curve: list[tuple[int, float]], episodes: dict[int, float]) -> tuple[float, float, float]:
+    """(mean |change| between consecutive selection points, what sampling alone gives, peak - last) of one curve.
+
+    The sampling floor is the expected |X - Y| of two points measured with the curve's episode counts if the true
+    rate never moved from the curve's mean p: sqrt(2/pi) * sqrt(p(1-p)/n_i + p(1-p)/n_j) (normal approximation),
+    averaged over the consecutive pairs. Every point replays the same selection episodes, so two nearby
+    checkpoints' outcomes are correlated and a flat curve moves LESS than this: a swing above the floor is more
+    than sampling noise, one below it says nothing either way; compare a row with its twin instead.
+    """
+    values = [v for _, v in curve]
+    p = statistics.fmean(values)
+    pairs = list(itertools.pairwise(curve))
+    swing = statistics.fmean(abs(b - a) for (_, a), (_, b) in pairs)
+    floor = statistics.fmean(
+        math.sqrt(2 / math.pi) * math.sqrt(p * (1 - p) / episodes[i] + p * (1 - p) / episodes[j])
+        for (i, _), (j, _) in pairs
+    )
+    return swing, floor, max(values) - values[-1]
+
+
+def swing_table(rows: dict[str, Row], tasks: list[str]) -> str:
+    """Per row and task, over training seeds: how much the selection curve moves between points, against what its
+    episode counts alone would give, and how far its last point is below its peak (the issue's "swings")."""
+    lines = ["| row | task | seeds | mean abs change between points | sampling alone | peak - last |",
+             "| --- | --- | --- | --- | --- | --- |"]  # fmt: skip
+    for name, row in rows.items():
+        for task in tasks:
+            runs = [r for r in row.runs.get(task, []) if len(r.curves.get(task, [])) > 1]
+            runs = [r for r in runs if all(s in r.curve_episodes.get(task, {}) for s, _ in r.curves[task])]
+            if not runs:
+                continue
+            stats = [curve_swing(r.curves[task], r.curve_episodes[task]) for r in runs]
+            swing, floor, drop = (_stat([s[k] for s in stats]) for k in range(3))
+            lines.append(f"| {name} | {task_label(task)} | {_seeds(len(runs))} | {swing} | {floor} | {drop} |")
+    return "\n".join(lines) if len(lines) > 2 else ""
+
+
 def _task_axes(tasks: list[str]) -> tuple[Figure, list]:
     """One 6x4-inch panel per task, ``PANELS_PER_LINE`` to a line (unused panels of the last line hidden)."""
     cols = min(len(tasks), PANELS_PER_LINE)
@@ -359,6 +402,14 @@ def main(argv: list[str] | None = None) -> None:
     if accuracy:
         sections += ["## Prototype accuracy (share of control steps, mean ± std over training seeds)", accuracy]
         sections += ["## Prototype confusion with TE (share of the true task's control steps)", confusion_tables(rows)]
+    swings = swing_table(rows, tasks)
+    if swings:
+        sections += [
+            "## Selection-curve swings (mean ± std over training seeds): the mean |change| between consecutive "
+            "selection points, what independent samples of a flat curve would give (an upper bound of the noise: "
+            "every point replays the same selection episodes), and how far the last point is below the peak",
+            swings,
+        ]
     if args.compare:
         sections += [
             "## Differences between rows (b - a; 95% interval of a two-level bootstrap over training seeds and "
