@@ -20,24 +20,25 @@ class ContactChecker:
 
     def __init__(self, physics, groups: dict[str, Iterable[str]]):
         model = physics.model
-        self._ids = {
-            name: np.array([model.name2id(g, "geom") for g in geoms], dtype=np.int64) for name, geoms in groups.items()
-        }
-        self._pairs: np.ndarray = np.empty((0, 2), dtype=np.int64)
+        self._member: dict[str, np.ndarray] = {}
+        """group -> [ngeom] bool: geom id -> in the group (a table lookup per contact instead of a set search)."""
+        for name, geoms in groups.items():
+            member = np.zeros(model.ngeom, dtype=bool)
+            member[[model.name2id(g, "geom") for g in geoms]] = True
+            self._member[name] = member
+        self._geom1 = self._geom2 = np.empty(0, dtype=np.int64)
 
     def update(self, physics) -> ContactChecker:
         """Read the active contacts of this state (call once per step, before `touch`)."""
         n = physics.data.ncon
         contact = physics.data.contact
-        self._pairs = np.stack([contact.geom1[:n], contact.geom2[:n]], axis=1)
+        self._geom1, self._geom2 = contact.geom1[:n].copy(), contact.geom2[:n].copy()  # this state's, not a view
         return self
 
     def touch(self, a: str, b: str) -> bool:
-        ga, gb = self._ids[a], self._ids[b]
-        g1, g2 = self._pairs[:, 0], self._pairs[:, 1]
-        fwd = np.isin(g1, ga) & np.isin(g2, gb)
-        bwd = np.isin(g1, gb) & np.isin(g2, ga)
-        return bool((fwd | bwd).any())
+        in_a, in_b = self._member[a], self._member[b]
+        g1, g2 = self._geom1, self._geom2
+        return bool(((in_a[g1] & in_b[g2]) | (in_b[g1] & in_a[g2])).any())
 
 
 def transfer_cube_groups() -> dict[str, tuple[str, ...]]:
