@@ -194,3 +194,26 @@ def test_swing_table_over_seeds_needs_the_episode_counts(tmp_path):
     assert lines[0].endswith("| 0.20 ± 0.20 |")  # peak - last: 0.4 for seed 0, 0 for seed 1
     study.main([str(tmp_path), "--out", str(tmp_path / "fig")])
     assert "## Selection-curve swings" in (tmp_path / "fig" / "study.md").read_text()
+
+
+def test_a_seed_joined_into_the_last_row_is_one_run_for_all_its_tasks(tmp_path):
+    """The confusion mean over @last seeds counts a seed that selected its final step once, not once per task."""
+    tasks = ["insertion", "transfer_cube"]
+    for seed, (ins, step) in enumerate([(0.4, 1000), (0.2, 500)]):
+        _run(tmp_path, "mae_act_u_d256_long", seed, {"insertion": ins, "transfer_cube": 1.0},
+             {"insertion": [0.2, ins], "transfer_cube": [1.0, 1.0]})  # fmt: skip
+        path = tmp_path / "mae_act_u_d256_long" / f"seed{seed}" / "eval.json"
+        share = [[1.0, 0.0], [0.0, 1.0]] if seed == 0 else [[0.5, 0.5], [0.0, 1.0]]
+        confusion = {"unit": "control steps", "believed": tasks, "te": {"true": tasks, "share": share}}
+        path.write_text(json.dumps(json.loads(path.read_text()) | {"checkpoint_step": step, "confusion": confusion}))
+    last = tmp_path / "mae_act_u_d256_long" / "seed1" / "last"  # seed 1 selected 500; its last.pt is step 1000
+    last.mkdir()
+    summary = {t: {"te": _mode(v)} for t, v in {"insertion": 0.0, "transfer_cube": 1.0}.items()}
+    confusion = {"unit": "control steps", "believed": tasks, "te": {"true": tasks, "share": [[0.0, 1.0], [0.0, 1.0]]}}
+    (last / "eval.json").write_text(json.dumps({"summary": summary, "checkpoint_step": 1000, "confusion": confusion}))
+    rows = study.load_study(tmp_path)
+    runs = rows["mae_act_u_d256_long@last"].runs
+    assert runs["insertion"][0] is runs["transfer_cube"][0]  # seed 0 joined once, shared by both tasks
+    block = study.confusion_tables(rows).split("mae_act_u_d256_long@last (")[1]  # the @last row's block
+    assert block.startswith("w/ TE, mean over 2 training seed(s)")
+    assert "| Peg Insertion | **0.50** | 0.50 |" in block  # (1.0 + 0.0) / 2, seed 0 not counted twice

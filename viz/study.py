@@ -130,14 +130,17 @@ def _selected_at_the_end_is_last(rows: dict[str, Row]) -> None:
             continue
         last_steps = [r.step for runs in last_row.runs.values() for r in runs if r.step is not None]
         fallback = max(last_steps, default=None)
+        joined: dict[int, Run] = {}  # one @last run per training run, shared by its tasks (as loaded runs are)
         for task, runs in selected.runs.items():
             last_runs = last_row.runs.get(task, [])
             seeds = {r.seed for r in last_runs}
             for run in runs:
                 final = run.final_step or fallback
                 if final is not None and run.step == final and run.seed not in seeds:
-                    te = {t: {"te": modes["te"]} for t, modes in run.summary.items() if "te" in modes}
-                    last_runs.append(Run(run.seed, te, {t: [] for t in run.curves}, run.step, run.confusion, final))
+                    if id(run) not in joined:
+                        te = {t: {"te": modes["te"]} for t, modes in run.summary.items() if "te" in modes}
+                        joined[id(run)] = Run(run.seed, te, {t: [] for t in run.curves}, run.step, run.confusion, final)
+                    last_runs.append(joined[id(run)])
             if last_runs:
                 last_row.runs[task] = sorted(last_runs, key=lambda r: r.seed)
 
