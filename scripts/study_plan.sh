@@ -44,7 +44,8 @@ figures() {  # the verdict's comparisons: each pair b - a with a bootstrap inter
     --compare mae_act_ukh_d256_long mae_act_uh_d256_long --compare mae_act_ukh_d256_long mae_act_u_d256_long \
     --compare act_unified_d256_long mae_act_u_d256_long --compare act_separate_d256_long mae_act_u_d256_long \
     --compare act_unified_d256_long@last mae_act_u_d256_long \
-    --compare act_separate_d256_long mae_act_uh_d256_long --compare mae_act_u_d256_long mae_act_uh_d256_long
+    --compare act_separate_d256_long mae_act_uh_d256_long --compare mae_act_u_d256_long mae_act_uh_d256_long \
+    --compare act_separate_d128 act_separate_d256 --compare act_unified_d128 act_unified_d256
 }
 if [ "${1:-}" = figures ]; then figures; exit 0; fi
 if [ "${1:-}" = images ]; then  # recipes/_base/study_images.yaml: where its episodes go and why 120x160
