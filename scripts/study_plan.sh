@@ -9,7 +9,8 @@
 # Done so far (results/cpu-study-2/README.md): the D 256 core rows, 3 training seeds each; the teacher-selection
 # screen; the 12000-step rows of unified ACT, MAE-ACT U+K+H and separate ACT, 3 seeds each, every last.pt
 # evaluated; MAE-ACT U and U+H at 12000 steps (seeds 0 and 1); the free-bits screen of MAE-ACT, the presence and
-# PCGrad screens of unified ACT, and the D 128 rows of separate and unified ACT (seed 0).
+# PCGrad screens of unified ACT, the D 128 rows (seed 0) and the stable-training ablation of separate insertion
+# (seed 0).
 # A row whose results are already in results/cpu-study-2 is skipped, on a fresh machine too (study_row.sh;
 # FORCE=1 reruns it).
 # Next: seed 2 of MAE-ACT U and U+H (which mechanism keeps insertion; their recipes train in bf16 autocast,
@@ -45,7 +46,8 @@ figures() {  # the verdict's comparisons: each pair b - a with a bootstrap inter
     --compare act_unified_d256_long mae_act_u_d256_long --compare act_separate_d256_long mae_act_u_d256_long \
     --compare act_unified_d256_long@last mae_act_u_d256_long \
     --compare act_separate_d256_long mae_act_uh_d256_long --compare mae_act_u_d256_long mae_act_uh_d256_long \
-    --compare act_separate_d128 act_separate_d256 --compare act_unified_d128 act_unified_d256
+    --compare act_separate_d128 act_separate_d256 --compare act_unified_d128 act_unified_d256 \
+    --compare mae_act_ukh_d128 mae_act_ukh_d256 --compare act_separate_d256 act_separate_d256_unstable
 }
 if [ "${1:-}" = figures ]; then figures; exit 0; fi
 if [ "${1:-}" = images ]; then  # recipes/_base/study_images.yaml: where its episodes go and why 120x160
