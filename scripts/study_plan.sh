@@ -31,7 +31,7 @@ QUEUE_B=(
   "study/mae_act_u_d256_long 2"                                                           # which mechanism: no K, H
   "study/mae_act_ukh_d256_pcgrad 0 $BF16" "study/mae_act_ukh_d256_presence 0 $BF16"      # H3, H4 for MAE-ACT
   "study/act_separate_insertion_d128 0 $BF16" "study/act_separate_transfer_cube_d128 0 $BF16"  # H1 at D 128
-  "study/act_separate_insertion_d256_unstable 0"                                          # stable training
+  "study/act_separate_insertion_d256_unstable 1" "study/act_separate_insertion_d256_unstable 2"  # stable training
 )
 IMAGES_A=("study/act_unified_images 0" "study/act_separate_insertion_images 0")
 IMAGES_B=("study/mae_act_ukh_images 0" "study/act_separate_transfer_cube_images 0")
