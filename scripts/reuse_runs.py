@@ -1,6 +1,7 @@
 """Link finished runs of another study that trained exactly a recipe's configuration, instead of retraining them.
 
-    .venv/bin/python scripts/reuse_runs.py mini/act_separate_insertion_six results/cpu-study-2 --into results/six-tasks
+    .venv/bin/python scripts/reuse_runs.py mini/act_separate_insertion_six [more recipes] results/cpu-study-2 \
+        --into results/six-tasks
 
 A separate policy sees only its own task's objects, so the six-task study's separate insertion row is the second
 study's ``study/act_separate_insertion_d256`` under another name. A finished run of ``<root>/<row>/seed<k>/``
@@ -47,25 +48,24 @@ def finished_runs(root: Path) -> list[Path]:
     )  # fmt: skip
 
 
-def matching_runs(recipe_name: str, root: Path) -> list[tuple[int, Path]]:
-    """(training seed, run folder) of every finished run under ``root`` that trained ``recipe_name``'s configuration."""
-    wanted = configuration(load_recipe(recipe_name))
-    matches = []
+def recorded_runs(root: Path) -> list[tuple[dict, int, Path]]:
+    """(configuration, training seed, run folder) of every finished run under ``root``, read once for all recipes."""
+    runs = []
     for run in finished_runs(root):
         try:
             recorded = load_recipe(run / "config.yaml")
         except RecipeError:
             continue  # written by an older schema: not provably the same run
-        if configuration(recorded) == wanted:
-            matches.append((recorded.train.seed, run))
-    return matches
+        runs.append((configuration(recorded), recorded.train.seed, run))
+    return runs
 
 
-def link_runs(recipe_name: str, root: Path, into: Path) -> list[Path]:
-    """Symlink each matching run as ``<into>/<stem>/seed<k>``; returns the links made."""
+def link_runs(recipe_name: str, recorded: list[tuple[dict, int, Path]], into: Path) -> list[Path]:
+    """Symlink each recorded run of ``recipe_name``'s configuration as ``<into>/<stem>/seed<k>``; the links made."""
+    wanted = configuration(load_recipe(recipe_name))
     made = []
     row = into / recipe_name.rsplit("/", 1)[-1]
-    for seed, run in matching_runs(recipe_name, root):
+    for seed, run in ((seed, run) for cfg, seed, run in recorded if cfg == wanted):
         link = row / f"seed{seed}"
         if link.exists() or link.is_symlink():
             continue
@@ -77,20 +77,22 @@ def link_runs(recipe_name: str, root: Path, into: Path) -> list[Path]:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("recipe", help="the recipe whose runs are wanted, e.g. mini/act_separate_insertion_six")
+    parser.add_argument("recipes", nargs="+", help="recipes to find runs of, e.g. mini/act_separate_insertion_six")
     parser.add_argument("root", type=Path, help="another study's results, e.g. results/cpu-study-2")
     parser.add_argument("--into", type=Path, required=True, help="this study's results, e.g. results/six-tasks")
     args = parser.parse_args(argv)
     if not args.root.is_dir():
         print(f"reuse_runs: no results folder {args.root}; nothing to reuse", file=sys.stderr)
         return 0
-    try:
-        links = link_runs(args.recipe, args.root, args.into)
-    except RecipeError as e:
-        print(f"reuse_runs: {e}", file=sys.stderr)
-        return 2
-    for link in links:
-        print(f"{args.recipe} seed {link.name.removeprefix('seed')}: reused {link} -> {os.readlink(link)}")
+    recorded = recorded_runs(args.root)
+    for recipe in args.recipes:
+        try:
+            links = link_runs(recipe, recorded, args.into)
+        except RecipeError as e:
+            print(f"reuse_runs: {e}", file=sys.stderr)
+            return 2
+        for link in links:
+            print(f"{recipe} seed {link.name.removeprefix('seed')}: reused {link} -> {os.readlink(link)}")
     return 0
 
 

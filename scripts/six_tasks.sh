@@ -42,8 +42,8 @@ collect() {  # as the second study's data: 50 episodes per task, seeds 0-49, no 
 }
 
 reuse() {  # every row's runs that another study made with the same configuration, linked into this study
-  local recipe
-  for recipe in $(rows); do $BIN/python scripts/reuse_runs.py "$recipe" "$REUSE_FROM" --into "$OUT"; done
+  # shellcheck disable=SC2046
+  $BIN/python scripts/reuse_runs.py $(rows) "$REUSE_FROM" --into "$OUT"
 }
 
 row() {  # one row x training seed: the second study's row script, into this study's folders

@@ -15,8 +15,8 @@
 # FORCE=1 reruns it).
 # Next: seed 2 of MAE-ACT U and U+H (which mechanism keeps insertion; their recipes train in bf16 autocast,
 # shown to learn the same as fp32 for two-task state-only rows in results/fastpath-state); then the stable-training
-# ablation of unified ACT (fp32, as its stable twin) and the MAE-ACT PCGrad and presence screens (bf16, train.amp=true, recorded
-# in each row's timing.txt and config.yaml).
+# ablation of unified ACT (fp32, as its stable twin) and the MAE-ACT PCGrad and presence screens (bf16,
+# train.amp=true, recorded in each row's timing.txt and config.yaml).
 # Every row also evaluates last.pt when the selection picked an earlier step (ALSO_LAST=1).
 set -euo pipefail
 cd "$(dirname "$0")/.."

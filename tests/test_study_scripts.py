@@ -55,9 +55,10 @@ def _finished_run(root: Path, row: str, recipe: str, seed: int, *overrides: str)
     return run
 
 
-def _reuse(recipe: str, root: Path, into: Path) -> subprocess.CompletedProcess:
+def _reuse(recipe: str, root: Path, into: Path, *more: str) -> subprocess.CompletedProcess:
+    script = [str(ROOT / ".venv/bin/python"), str(ROOT / "scripts/reuse_runs.py")]
     return subprocess.run(
-        [str(ROOT / ".venv/bin/python"), str(ROOT / "scripts/reuse_runs.py"), recipe, str(root), "--into", str(into)],
+        [*script, recipe, *more, str(root), "--into", str(into)],
         capture_output=True, text=True, timeout=120, cwd=ROOT,
     )  # fmt: skip
 
@@ -79,6 +80,8 @@ def test_reuse_links_only_runs_of_the_same_configuration(tmp_path):
     again = _reuse("mini/act_separate_insertion_six", other, into)  # idempotent: nothing new, nothing replaced
     assert again.returncode == 0 and again.stdout == ""
     assert _reuse("mini/act_separate_stack_cube_six", other, into).stdout == ""  # another task: nothing matches
+    both = _reuse("mini/act_separate_stack_cube_six", other, tmp_path / "fresh", "mini/act_separate_insertion_six")
+    assert both.returncode == 0 and both.stdout.count("reused") == 2  # several recipes, one read of the runs
 
 
 def test_a_reused_row_is_done_and_force_refuses_to_write_through_the_link(tmp_path):

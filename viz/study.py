@@ -284,7 +284,7 @@ def comparison_table(rows: dict[str, Row], pairs: list[tuple[str, str]], tasks: 
 
 
 def curve_swing(curve: list[tuple[int, float]], episodes: dict[int, float]) -> tuple[float, float, float]:
-    """(mean |change| between consecutive selection points, what sampling alone gives, peak - last) of one curve.
+    """(mean |change| between consecutive selection points, the independent-sampling floor, peak - last) of one curve.
 
     The sampling floor is the expected |X - Y| of two points measured with the curve's episode counts if the true
     rate never moved from the curve's mean p: sqrt(2/pi) * sqrt(p(1-p)/n_i + p(1-p)/n_j) (normal approximation),
@@ -306,7 +306,7 @@ def curve_swing(curve: list[tuple[int, float]], episodes: dict[int, float]) -> t
 def swing_table(rows: dict[str, Row], tasks: list[str]) -> str:
     """Per row and task, over training seeds: how much the selection curve moves between points, against what its
     episode counts alone would give, and how far its last point is below its peak (the issue's "swings")."""
-    lines = ["| row | task | seeds | mean abs change between points | sampling alone | peak - last |",
+    lines = ["| row | task | seeds | mean abs change between points | independent-sampling floor | peak - last |",
              "| --- | --- | --- | --- | --- | --- |"]  # fmt: skip
     for name, row in rows.items():
         for task in tasks:
