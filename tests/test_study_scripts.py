@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import subprocess
+import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -56,7 +57,7 @@ def _finished_run(root: Path, row: str, recipe: str, seed: int, *overrides: str)
 
 
 def _reuse(recipe: str, root: Path, into: Path, *more: str) -> subprocess.CompletedProcess:
-    script = [str(ROOT / ".venv/bin/python"), str(ROOT / "scripts/reuse_runs.py")]
+    script = [sys.executable, str(ROOT / "scripts/reuse_runs.py")]
     return subprocess.run(
         [*script, recipe, *more, str(root), "--into", str(into)],
         capture_output=True, text=True, timeout=120, cwd=ROOT,
