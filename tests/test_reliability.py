@@ -7,6 +7,7 @@ with status 2 and a single ``error:`` line, never a traceback. The suite prints 
 
 from __future__ import annotations
 
+import json
 import os
 import random
 import shutil
@@ -150,6 +151,60 @@ def test_interrupted_collection_resumes_to_identical_files(tmp_path):
         assert (whole / name).read_bytes() == (split / name).read_bytes(), name
     assert not list(split.glob(".*.tmp"))
     print("\ncollection killed inside an episode write, resumed: 3 episode files byte-identical")
+
+
+def test_evaluation_killed_half_way_resumes_to_the_same_report(tiny_dataset_root, tmp_path):
+    """`maeact eval` killed after some episodes reruns only the rest (its journal), and reports what an
+    uninterrupted run reports; a journal of another checkpoint is not trusted."""
+    run = tmp_path / "run"
+    subprocess.run(_train_cmd(tiny_dataset_root, tmp_path / "cache", run, "train.steps=2", "train.ckpt_every=2"),
+                   env=_env(), check=True, capture_output=True)  # fmt: skip
+    ckpt = run / "last.pt"
+    args = ["eval", "--ckpt", str(ckpt), "--episodes", "6", "--seeds", "1", "--max-steps", "40"]
+    whole, split = tmp_path / "whole", tmp_path / "split"
+    subprocess.run([*MAEACT, *args, "--out", str(whole)], env=_env(), check=True, capture_output=True)
+    journal = split / "episodes.journal.jsonl"
+
+    def journalled() -> int:
+        """Complete episode lines (a kill may tear the last one)."""
+        if not journal.is_file():
+            return 0
+        return sum(map(_is_json, journal.read_text().splitlines()[1:]))
+
+    _kill_when([*MAEACT, *args, "--out", str(split)], lambda: journalled() >= 3, env=_env())
+    kept = journalled()
+    assert not (split / "eval.json").exists() and kept >= 3
+    lines = journal.read_text().splitlines()
+    with open(journal, "a") as f:
+        f.write('{"job": "torn by the kill')  # what a kill inside a write leaves: dropped, that episode reruns
+    done = subprocess.run([*MAEACT, *args, "--out", str(split)], env=_env(), capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert f"resuming: {kept} episodes" in done.stdout + done.stderr
+    a, b = (json.loads((p / "eval.json").read_text()) for p in (whole, split))
+    assert b["resumed_episodes"] == kept
+    assert a["episodes"] == b["episodes"] and a["summary"] == b["summary"] and a["confusion"] == b["confusion"]
+    assert not journal.exists()  # removed once eval.json is written
+    # The same journal under another checkpoint's hash, its episodes made failures: ignored, not merged.
+    other = tmp_path / "other"
+    other.mkdir()
+    forged = [json.loads(line) for line in lines[1:]]
+    for entry in forged:
+        entry["result"]["max_reward"] = 0
+    (other / "episodes.journal.jsonl").write_text(
+        "\n".join(json.dumps(e) for e in [{"checkpoint_sha256": "0" * 64}, *forged]) + "\n"
+    )
+    again = subprocess.run([*MAEACT, *args, "--out", str(other)], env=_env(), capture_output=True, text=True)
+    assert again.returncode == 0 and "resuming" not in again.stdout + again.stderr
+    assert json.loads((other / "eval.json").read_text())["episodes"] == a["episodes"]
+    print(f"\nevaluation killed after {kept} of {len(a['episodes'])} episodes, resumed: same episodes and summary")
+
+
+def _is_json(line: str) -> bool:
+    try:
+        json.loads(line)
+    except json.JSONDecodeError:
+        return False
+    return True
 
 
 # -- bad inputs ------------------------------------------------------------------------------------------------

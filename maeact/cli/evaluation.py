@@ -32,6 +32,12 @@ def add_eval(sub) -> None:
     p.add_argument("--workers", type=at_least(1), default=1, help="worker processes (results do not depend on it)")
     p.add_argument("--record", type=at_least(0), default=0, help="record the first K episodes per task to rollouts.rrd")
     p.add_argument("--out", type=Path, default=None, help="output folder (default <ckpt folder>/eval)")
+    p.add_argument(
+        "--fresh",
+        action="store_true",
+        help="rerun every episode, ignoring what an interrupted run of this evaluation journalled in --out "
+        "(by default it resumes: the same report, without rerunning the episodes it finished)",
+    )
     p.add_argument("--render-size", type=image_size, default=None, help="HxW (default: as the training data)")
     p.add_argument("--max-steps", type=at_least(1), default=None, help="episode length (default the task's, 400)")
     p.add_argument(
@@ -61,6 +67,7 @@ def _run_eval(args: argparse.Namespace) -> None:
         shard=args.shard,
         amp=switch(args.amp),
         channels_last=switch(args.channels_last),
+        resume=not args.fresh,
     )
     print(report_markdown(report))
     print(f"results: {report['out']}/eval.json")

@@ -17,7 +17,8 @@ from tqdm.auto import tqdm
 
 from maeact.data.atomic import write_json
 from maeact.envs.tasks import get_task
-from maeact.evaluation.report import build_report, report_markdown
+from maeact.evaluation.journal import EpisodeJournal, job_key
+from maeact.evaluation.report import build_report, checkpoint_hash, report_markdown
 from maeact.evaluation.rollout import (
     EVAL_SEED_BASE,
     SEED_STRIDE,
@@ -47,8 +48,12 @@ def evaluate(
     shard: tuple[int, int] | None = None,
     amp: bool | str = "auto",
     channels_last: bool | str = "auto",
+    resume: bool = True,
 ) -> dict:
     """Evaluate a checkpoint; writes ``eval.json`` and ``table.md`` (and ``rollouts.rrd`` with ``record``).
+
+    ``resume``: episodes an interrupted run of the same evaluation journalled in ``out`` are reused, not rerun
+    (`maeact.evaluation.journal`; the report is the same either way); false starts afresh.
 
     ``amp`` / ``channels_last``: bf16 autocast and channels-last at inference, true/false or ``auto``
     (`maeact.fastpath.resolve_inference_fast_path`: channels-last for image policies, bf16 for large images); what
@@ -98,8 +103,21 @@ def evaluate(
         if not 0 <= index < count:
             raise ValueError(f"--shard must be i/n with 0 <= i < n, got {index}/{count}")
         jobs = jobs[index::count]
-    results = _run(jobs, workers, progress)
-    report = build_report(ckpt, payload, recipe, tasks, modes, seed_list, episodes, results, max_steps)
+    sha = checkpoint_hash(ckpt)
+    journal = EpisodeJournal(out, sha)
+    done = journal.load() if resume else {}
+    keys = [job_key(job) for job in jobs]
+    kept = {k: done[k] for k, job in zip(keys, jobs, strict=True) if k in done and not job.record}
+    journal.open(kept)
+    try:
+        fresh = iter(_run([j for k, j in zip(keys, jobs, strict=True) if k not in kept], workers, progress,
+                          journal=journal, resumed=len(kept)))  # fmt: skip
+        results = [kept[k] if k in kept else next(fresh) for k in keys]
+    finally:
+        journal.close(remove=False)
+    report = build_report(ckpt, payload, recipe, tasks, modes, seed_list, episodes, results, max_steps, sha)
+    if kept:
+        report["resumed_episodes"] = len(kept)
     report["protocol"] |= fast
     del payload
     if shard is not None:
@@ -110,25 +128,43 @@ def evaluate(
         report["recording"] = str(_record(recorded, out / "rollouts.rrd", list(recipe.data.tasks)))
     write_json(out / "eval.json", report)
     (out / "table.md").write_text(report_markdown(report) + "\n")
+    journal.close(remove=True)
     report["out"] = str(out)
     return report
 
 
-def _run(jobs: list[EpisodeJob], workers: int, progress: bool) -> list[EpisodeResult]:
+def _run(
+    jobs: list[EpisodeJob],
+    workers: int,
+    progress: bool,
+    journal: EpisodeJournal | None = None,
+    resumed: int = 0,
+) -> list[EpisodeResult]:
+    """Run ``jobs`` (results in job order), journalling each finished episode; ``resumed`` episodes of the same
+    evaluation were done before (the progress bar counts them)."""
     results: list[EpisodeResult] = []
-    with tqdm(total=len(jobs), desc="evaluate", unit="ep", disable=not progress) as bar:
+
+    def finished(job: EpisodeJob, result: EpisodeResult) -> None:
+        results.append(result)
+        if journal is not None and not job.record:
+            journal.append(job_key(job), result)
+        bar.update(1)
+
+    with tqdm(total=len(jobs) + resumed, initial=resumed, desc="evaluate", unit="ep", disable=not progress) as bar:
+        if resumed:
+            bar.write(f"resuming: {resumed} episodes of this evaluation were done before (journal)")
+        if not jobs:
+            return results
         if workers > 1:
-            with mp.get_context("spawn").Pool(workers, initializer=worker_init) as pool:
-                for r in pool.imap(run_episode, jobs):
-                    results.append(r)
-                    bar.update(1)
+            with mp.get_context("spawn").Pool(min(workers, len(jobs)), initializer=worker_init) as pool:
+                for job, r in zip(jobs, pool.imap(run_episode, jobs), strict=True):
+                    finished(job, r)
             return results
         threads = torch.get_num_threads()
         worker_init()  # as in a worker: one thread
         try:
             for job in jobs:
-                results.append(run_episode(job))
-                bar.update(1)
+                finished(job, run_episode(job))
         finally:
             torch.set_num_threads(threads)
     return results

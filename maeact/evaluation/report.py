@@ -81,14 +81,16 @@ def confusion(
     return out
 
 
-def build_report(ckpt, payload: dict, recipe, tasks, modes, seeds, episodes, results, max_steps) -> dict:
-    """The eval.json document of one evaluation."""
+def build_report(
+    ckpt, payload: dict, recipe, tasks, modes, seeds, episodes, results, max_steps, checkpoint_sha256=None
+) -> dict:
+    """The eval.json document of one evaluation (``checkpoint_sha256`` when the caller hashed it already)."""
     from maeact.config import to_dict
 
     matrix = confusion(results, tasks, recipe.data.tasks, modes)
     return {
         "checkpoint": str(ckpt),
-        "checkpoint_sha256": checkpoint_hash(ckpt),
+        "checkpoint_sha256": checkpoint_sha256 or checkpoint_hash(ckpt),
         "checkpoint_step": int(payload["step"]),
         "weights": "ema" if payload.get("ema") is not None else "raw",
         "name": recipe.name,

@@ -1,0 +1,89 @@
+"""The episode journal: an evaluation killed half-way (a session's end, kill -9) resumes where it stopped.
+
+Image-policy evaluations run for hours on a CPU (100 episodes per task and mode at ~20 s an episode), longer than
+many sessions last. Every finished episode is appended to ``<out>/episodes.journal.jsonl`` as one JSON line, with
+the job that produced it; a rerun of the same evaluation into the same folder keeps the journalled episodes of
+its own jobs and runs only the rest. Rollouts are deterministic (`maeact.evaluation.rollout`), so the resumed
+report equals an uninterrupted one. The journal is removed once ``eval.json`` is written.
+
+Trust rules: the first line names the checkpoint's sha256, and a journal of another checkpoint is ignored (and
+replaced); an episode is reused only for a job equal in every field (task, seed, episode, mode, render size,
+shadows, episode length, precision); a line torn by a kill is dropped. Recorded episodes always rerun (their
+frames are not journalled).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import asdict
+from pathlib import Path
+
+from maeact.evaluation.report import episode_record
+from maeact.evaluation.rollout import EpisodeJob, EpisodeResult
+
+JOURNAL_NAME = "episodes.journal.jsonl"
+
+
+def job_key(job: EpisodeJob) -> str:
+    """What makes two jobs the same episode (the checkpoint is the journal's, the record flag changes nothing)."""
+    fields = {k: v for k, v in asdict(job).items() if k not in ("ckpt", "record")}
+    fields["render_size"] = list(fields["render_size"]) if fields["render_size"] is not None else None
+    return json.dumps(fields, sort_keys=True)
+
+
+class EpisodeJournal:
+    """Append-only record of one evaluation's finished episodes (see the module docstring)."""
+
+    def __init__(self, folder: str | Path, checkpoint_sha256: str) -> None:
+        self.path = Path(folder) / JOURNAL_NAME
+        self.checkpoint_sha256 = checkpoint_sha256
+        self._file = None
+
+    def load(self) -> dict[str, EpisodeResult]:
+        """Journalled results of this checkpoint, by :func:`job_key`; empty when there is no usable journal."""
+        if not self.path.is_file():
+            return {}
+        lines = self.path.read_text().splitlines()
+        try:
+            header = json.loads(lines[0]) if lines else {}
+        except json.JSONDecodeError:
+            return {}
+        if header.get("checkpoint_sha256") != self.checkpoint_sha256:
+            return {}
+        done: dict[str, EpisodeResult] = {}
+        for line in lines[1:]:
+            try:
+                entry = json.loads(line)
+                done[entry["job"]] = EpisodeResult(**entry["result"])
+            except (json.JSONDecodeError, KeyError, TypeError):
+                continue  # the line a kill tore in half: that episode runs again
+        return done
+
+    def open(self, kept: dict[str, EpisodeResult]) -> None:
+        """Start writing: the header and the episodes kept from an earlier run (drops what was not kept)."""
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = self.path.with_name(f".{self.path.name}.tmp")
+        with open(tmp, "w") as f:
+            f.write(json.dumps({"checkpoint_sha256": self.checkpoint_sha256}) + "\n")
+            for key, result in kept.items():
+                f.write(_line(key, result))
+        os.replace(tmp, self.path)
+        self._file = open(self.path, "a")  # noqa: SIM115 - held open across episodes, closed by close()
+
+    def append(self, key: str, result: EpisodeResult) -> None:
+        assert self._file is not None, "open() the journal first"
+        self._file.write(_line(key, result))
+        self._file.flush()
+        os.fsync(self._file.fileno())
+
+    def close(self, *, remove: bool) -> None:
+        if self._file is not None:
+            self._file.close()
+            self._file = None
+        if remove:
+            self.path.unlink(missing_ok=True)
+
+
+def _line(key: str, result: EpisodeResult) -> str:
+    return json.dumps({"job": key, "result": episode_record(result)}) + "\n"
