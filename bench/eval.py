@@ -41,7 +41,7 @@ from maeact.evaluation.driver import inference_settings
 from maeact.modules import build_policy
 
 CASES = (
-    ("mini state-only (no rendering)", "mini/act_separate_transfer_cube", (480, 640)),
+    ("mini state-only D 128 (no rendering)", "mini/act_separate_transfer_cube", (480, 640)),
     ("mini images 60x80, rendered at 480x640", "mini/act_separate_transfer_cube_images", (480, 640)),
     ("mini images 60x80, rendered at 120x160", "mini/act_separate_transfer_cube_images", (120, 160)),
 )
@@ -49,8 +49,10 @@ CASES = (
 
 def untrained_checkpoint(recipe_name: str, data_root: str, folder: Path) -> tuple[Path, RecipeConfig]:
     """An untrained checkpoint of the recipe (and the recipe it holds, so callers need not read it back)."""
-    recipe = load_recipe(recipe_name, [f"data.root={data_root}", f"data.cache_dir={folder / 'cache'}",
-                                       "data.max_episodes=4"])  # fmt: skip
+    overrides = [f"data.root={data_root}", f"data.cache_dir={folder / 'cache'}", "data.max_episodes=4"]
+    if "images" not in recipe_name:  # the state-only mini at the width its figures were measured at (D 128)
+        overrides += ["model.hidden_dim=128", "model.ff_dim=512"]
+    recipe = load_recipe(recipe_name, overrides)
     ds = TaskDatasets.build(recipe.data, chunk_size=recipe.model.chunk_size, observation=recipe.model.observation,
                             progress=False)  # fmt: skip
     torch.manual_seed(0)

@@ -25,7 +25,7 @@ import torch
 from torch import nn
 
 sys.path.insert(0, str(Path(__file__).parent))
-from train import Case, run_case
+from train import D128, Case, run_case
 
 import maeact  # noqa: F401  (before tensordict: preloads triton ahead of EGL)
 
@@ -90,7 +90,7 @@ def plain_step_time(steps: int, warmup: int, amp: bool) -> float:
 
 def framework_step_time(steps: int, warmup: int, amp: bool, data_root: Path) -> float | None:
     args = argparse.Namespace(data_root=data_root, episodes=2, warmup=warmup, device="cpu", threads=1)
-    case = Case("framework", "mini/act_separate_transfer_cube", steps, (f"train.amp={str(amp).lower()}",))
+    case = Case("framework", "mini/act_separate_transfer_cube", steps, (*D128, f"train.amp={str(amp).lower()}"))
     with tempfile.TemporaryDirectory(prefix="maeact-floor-") as cache:
         timing = run_case(case, args, Path(cache))
     return statistics.median(timing.step_s) if timing is not None else None

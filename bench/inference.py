@@ -24,7 +24,7 @@ from maeact.fastpath import images_channels_last
 from maeact.modules import build_policy
 
 CASES = (
-    ("mini state-only", "mini/act_separate_transfer_cube", []),
+    ("mini state-only, D 128", "mini/act_separate_transfer_cube", ["model.hidden_dim=128", "model.ff_dim=512"]),
     ("mini images 60x80", "mini/act_separate_transfer_cube_images", []),
     (
         "images 120x160, D 256",

@@ -40,9 +40,12 @@ class Case:
     overrides: tuple[str, ...] = ()
 
 
+D128 = ("model.hidden_dim=128", "model.ff_dim=512")
+"""The state-only mini's width until the second study (results/bench figures and the floor comparison were
+measured at it); the study-scale cases below time D 256, the mini's width since."""
 MINI = (
-    Case("mini state, 1 task", "mini/act_separate_transfer_cube", 30),
-    Case("mini state, 2 tasks (MAE U+K+H)", "mini/mae_act_ukh", 30),
+    Case("mini state D 128, 1 task", "mini/act_separate_transfer_cube", 30, D128),
+    Case("mini state D 128, 2 tasks (MAE U+K+H)", "mini/mae_act_ukh", 30, D128),
     Case("mini images 60x80, 1 task", "mini/act_separate_transfer_cube_images", 10),
 )
 STUDY = (  # the second study's state-only D 256 rows, fp32 (as they were trained) and under bf16 autocast,

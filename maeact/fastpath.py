@@ -4,7 +4,7 @@ bf16 autocast pays where matrix units run bf16 natively: CUDA devices with bf16 
 or AVX512-BF16. It is chosen automatically for IMAGE policies only: the ResNet backbone dominates their step
 and gains most (a training step 2.5x faster than fp32 at the reference shape and 1.6x at 120x160 with
 channels-last on this project's 2-core Sapphire Rapids, `bench/compare.py`), while the state-only policies'
-matrices are small (D 128-256, ~20 tokens): the state-only mini's step is 105 ms in fp32 and 108 ms under bf16
+matrices are small (D 128-256, ~20 tokens): the D 128 state-only mini's step is 105 ms in fp32 and 108 ms under bf16
 (`bench/floor.py`), and every state-only result of this project (the CPU studies) was measured in fp32, so
 ``auto`` keeps them there while those studies run. A multi-task state-only row gains 1.6x a step in bf16 and
 learns the same (`results/fastpath-state`): a new study sets ``train.amp=true``.

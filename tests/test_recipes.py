@@ -71,7 +71,7 @@ def test_mini_recipes_keep_their_row_and_build(name):
     if name.endswith("_images"):
         assert m.observation == "images" and r.data.image_size == [60, 80]
     else:
-        assert (m.observation, m.hidden_dim, m.ff_dim) == ("state", 128, 512)
+        assert (m.observation, m.hidden_dim, m.ff_dim) == ("state", 256, 1024)  # the study's capacity
         assert m.env_state_dim == {1: 7 if r.data.tasks == ["transfer_cube"] else 14, 2: 21}[len(r.data.tasks)]
     policy = build_policy(m)
     loss = build_loss(r.loss, policy, num_tasks=len(r.data.tasks))

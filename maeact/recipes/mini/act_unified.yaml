@@ -1,3 +1,3 @@
 base: [../act_unified.yaml, ../_base/mini.yaml]
 name: mini/act_unified
-description: "ACT (Unified) - one ACT policy for both tasks, balanced batches - CPU mini (state-only, D 128, 4000 steps)"
+description: "ACT (Unified) - one ACT policy for both tasks, balanced batches - CPU mini (state-only, D 256, 4000 steps)"
