@@ -137,7 +137,8 @@ def merge_reports(reports: Sequence[dict]) -> dict:
     modes = sorted({r.temporal_ensemble for r in results}, reverse=True)
     order = {key: i for i, key in enumerate((t, te) for t in tasks for te in modes)}
     results.sort(key=lambda r: (order[(r.task, r.temporal_ensemble)], r.seed, r.episode))
-    merged = {k: v for k, v in first.items() if k not in ("shard", "out", "recording", "confusion", "episodes")}
+    skip = ("shard", "out", "recording", "confusion", "episodes", "resumed_episodes")  # per shard, not per merge
+    merged = {k: v for k, v in first.items() if k not in skip}
     merged["summary"] = summaries(results, tasks, modes, first["protocol"]["seeds"])
     matrix = confusion(results, tasks, first["recipe"]["data"]["tasks"], modes)
     if matrix is not None:
