@@ -4,8 +4,14 @@
 # step costs the policy, not the renderer) into their own root, beside the state-only data:
 #   maeact collect --task insertion --episodes 50 --image-size 120x160 --no-shadows --out data/images_120x160/sim_insertion_scripted
 #   maeact collect --task transfer_cube --episodes 50 --image-size 120x160 --no-shadows --out data/images_120x160/sim_transfer_cube_scripted
+# The rows take the 12000-step schedule (`long.yaml`) of the state-only rows the verdict rests on (at 3000 steps
+# every unified row was still behind, and the cosine decay itself held them back). Selection rollouts every
+# 2000 steps instead of 1000: an image episode costs ~16 s here, so 7 points x 10 episodes per task is ~40 min
+# of a row's ~4 h (evaluation with and without temporal ensemble, and of last.pt, is most of the rest).
 data:
   root: data/images_120x160
   image_size: [60, 80]
 model:
   observation: images
+train:
+  eval_every: 2000
