@@ -8,30 +8,26 @@
 #
 # Done so far (results/cpu-study-2/README.md): the D 256 core rows, 3 training seeds each; the teacher-selection
 # screen; the 12000-step rows of unified ACT, MAE-ACT U+K+H and separate ACT, 3 seeds each, every last.pt
-# evaluated; MAE-ACT U and U+H at 12000 steps (seeds 0 and 1); the free-bits screen of MAE-ACT, the presence and
-# PCGrad screens of unified ACT, the D 128 rows (seed 0) and the stable-training ablation of separate insertion
-# (seed 0).
+# evaluated; MAE-ACT U and U+H at 12000 steps, 3 seeds each; the free-bits screen of MAE-ACT, the presence and
+# PCGrad screens of unified ACT, the D 128 rows (seed 0) and the stable-training ablation of separate insertion.
 # A row whose results are already in results/cpu-study-2 is skipped, on a fresh machine too (study_row.sh;
-# FORCE=1 reruns it).
-# Next: seed 2 of MAE-ACT U and U+H (which mechanism keeps insertion; their recipes train in bf16 autocast,
-# shown to learn the same as fp32 for two-task state-only rows in results/fastpath-state); then the stable-training
-# ablation of unified ACT (fp32, as its stable twin) and the MAE-ACT PCGrad and presence screens (bf16,
-# train.amp=true, recorded in each row's timing.txt and config.yaml).
+# FORCE=1 reruns it); an interrupted row continues training from last.pt and evaluation from its episode journal.
+# Next: the stable-training ablation's unified twin (fp32, as its stable twin), the MAE-ACT PCGrad and presence
+# screens (bf16, train.amp=true, recorded in each row's timing.txt and config.yaml; shown to learn the same as fp32
+# for two-task state-only rows in results/fastpath-state); then the image variant (`images`, ~4 h a row).
 # Every row also evaluates last.pt when the selection picked an earlier step (ALSO_LAST=1).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 export ALSO_LAST=1
 BF16=train.amp=true  # the screens' precision (see above)
 QUEUE_A=(
-  "study/mae_act_uh_d256_long 2"                                                          # which mechanism: no K
+  "study/mae_act_uh_d256_long 2" "study/act_separate_insertion_d256_unstable 2"  # skipped once their results exist
   "study/act_unified_d256_unstable 0"                                                     # stable training
-  "study/act_unified_d128 0 $BF16" "study/mae_act_ukh_d128 0 $BF16"                       # H1 at D 128
+  "study/mae_act_ukh_d256_pcgrad 0 $BF16"                                                 # H3 for MAE-ACT
 )
 QUEUE_B=(
-  "study/mae_act_u_d256_long 2"                                                           # which mechanism: no K, H
-  "study/mae_act_ukh_d256_pcgrad 0 $BF16" "study/mae_act_ukh_d256_presence 0 $BF16"      # H3, H4 for MAE-ACT
-  "study/act_separate_insertion_d128 0 $BF16" "study/act_separate_transfer_cube_d128 0 $BF16"  # H1 at D 128
-  "study/act_separate_insertion_d256_unstable 1" "study/act_separate_insertion_d256_unstable 2"  # stable training
+  "study/mae_act_u_d256_long 2" "study/act_separate_insertion_d256_unstable 1"
+  "study/mae_act_ukh_d256_presence 0 $BF16"                                               # H4 for MAE-ACT
 )
 IMAGES_A=("study/act_unified_images 0" "study/act_separate_insertion_images 0")
 IMAGES_B=("study/mae_act_ukh_images 0" "study/act_separate_transfer_cube_images 0")
