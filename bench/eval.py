@@ -30,6 +30,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from train import D128  # bench/ is the script's folder, first on sys.path
 
 import maeact  # noqa: F401  (before tensordict/dm_control: preloads triton ahead of EGL)
 from maeact.checkpoint import save_checkpoint
@@ -40,19 +41,19 @@ from maeact.evaluation import evaluate
 from maeact.evaluation.driver import inference_settings
 from maeact.modules import build_policy
 
-CASES = (
-    ("mini state-only D 128 (no rendering)", "mini/act_separate_transfer_cube", (480, 640)),
-    ("mini images 60x80, rendered at 480x640", "mini/act_separate_transfer_cube_images", (480, 640)),
-    ("mini images 60x80, rendered at 120x160", "mini/act_separate_transfer_cube_images", (120, 160)),
+CASES = (  # name, recipe, render size, recipe overrides
+    ("mini state-only D 128 (no rendering)", "mini/act_separate_transfer_cube", (480, 640), D128),
+    ("mini images 60x80, rendered at 480x640", "mini/act_separate_transfer_cube_images", (480, 640), ()),
+    ("mini images 60x80, rendered at 120x160", "mini/act_separate_transfer_cube_images", (120, 160), ()),
 )
 
 
-def untrained_checkpoint(recipe_name: str, data_root: str, folder: Path) -> tuple[Path, RecipeConfig]:
+def untrained_checkpoint(
+    recipe_name: str, data_root: str, folder: Path, overrides: tuple[str, ...] = ()
+) -> tuple[Path, RecipeConfig]:
     """An untrained checkpoint of the recipe (and the recipe it holds, so callers need not read it back)."""
-    overrides = [f"data.root={data_root}", f"data.cache_dir={folder / 'cache'}", "data.max_episodes=4"]
-    if "images" not in recipe_name:  # the state-only mini at the width its figures were measured at (D 128)
-        overrides += ["model.hidden_dim=128", "model.ff_dim=512"]
-    recipe = load_recipe(recipe_name, overrides)
+    recipe = load_recipe(recipe_name, [f"data.root={data_root}", f"data.cache_dir={folder / 'cache'}",
+                                       "data.max_episodes=4", *overrides])  # fmt: skip
     ds = TaskDatasets.build(recipe.data, chunk_size=recipe.model.chunk_size, observation=recipe.model.observation,
                             progress=False)  # fmt: skip
     torch.manual_seed(0)
@@ -187,10 +188,10 @@ def main() -> None:
           "| policy after render |")  # fmt: skip
     print("| --- |" + " --- |" * (len(parts) + 4))
     throughput: list[str] = []  # the episodes/min rows, printed after the breakdown table
-    for name, recipe, render in (CASES[i] for i in args.cases):
+    for name, recipe, render, overrides in (CASES[i] for i in args.cases):
         with tempfile.TemporaryDirectory() as tmp:
             try:  # one checkpoint per case, shared by both tables
-                ckpt, config = untrained_checkpoint(recipe, args.data_root, Path(tmp))
+                ckpt, config = untrained_checkpoint(recipe, args.data_root, Path(tmp), overrides)
             except EpisodeFileError as e:  # e.g. a dataset collected without cameras
                 print(f"| {name} | skipped: {e} (e.g. `maeact collect --task transfer_cube --episodes 4 --out "
                       f"<root>/sim_transfer_cube_scripted` and --data-root <root>) |")  # fmt: skip

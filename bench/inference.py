@@ -16,6 +16,7 @@ import time
 
 import torch
 from tensordict import TensorDict
+from train import D128  # bench/ is the script's folder, first on sys.path
 
 import maeact  # noqa: F401  (sets MUJOCO_GL before anything imports mujoco)
 from maeact.config import load_recipe
@@ -24,7 +25,7 @@ from maeact.fastpath import images_channels_last
 from maeact.modules import build_policy
 
 CASES = (
-    ("mini state-only, D 128", "mini/act_separate_transfer_cube", ["model.hidden_dim=128", "model.ff_dim=512"]),
+    ("mini state-only, D 128", "mini/act_separate_transfer_cube", list(D128)),
     ("mini images 60x80", "mini/act_separate_transfer_cube_images", []),
     (
         "images 120x160, D 256",

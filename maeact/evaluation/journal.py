@@ -19,6 +19,7 @@ import os
 from dataclasses import asdict
 from pathlib import Path
 
+from maeact.data.atomic import write_atomic
 from maeact.evaluation.report import episode_record
 from maeact.evaluation.rollout import EpisodeJob, EpisodeResult
 
@@ -27,9 +28,7 @@ JOURNAL_NAME = "episodes.journal.jsonl"
 
 def job_key(job: EpisodeJob) -> str:
     """What makes two jobs the same episode (the checkpoint is the journal's, the record flag changes nothing)."""
-    fields = {k: v for k, v in asdict(job).items() if k not in ("ckpt", "record")}
-    fields["render_size"] = list(fields["render_size"]) if fields["render_size"] is not None else None
-    return json.dumps(fields, sort_keys=True)
+    return json.dumps({k: v for k, v in asdict(job).items() if k not in ("ckpt", "record")}, sort_keys=True)
 
 
 class EpisodeJournal:
@@ -62,13 +61,9 @@ class EpisodeJournal:
 
     def open(self, kept: dict[str, EpisodeResult]) -> None:
         """Start writing: the header and the episodes kept from an earlier run (drops what was not kept)."""
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = self.path.with_name(f".{self.path.name}.tmp")
-        with open(tmp, "w") as f:
-            f.write(json.dumps({"checkpoint_sha256": self.checkpoint_sha256}) + "\n")
-            for key, result in kept.items():
-                f.write(_line(key, result))
-        os.replace(tmp, self.path)
+        header = json.dumps({"checkpoint_sha256": self.checkpoint_sha256}) + "\n"
+        text = header + "".join(_line(key, result) for key, result in kept.items())
+        write_atomic(self.path, lambda p: p.write_text(text))
         self._file = open(self.path, "a")  # noqa: SIM115 - held open across episodes, closed by close()
 
     def append(self, key: str, result: EpisodeResult) -> None:
