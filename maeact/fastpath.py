@@ -62,6 +62,17 @@ def resolve_amp(setting: bool | str, observation: str, device: torch.device) -> 
     return observation == "images" and has_fast_bf16(device)
 
 
+def warn_if_emulated_bf16(amp: bool, device: torch.device, key: str = "train.amp") -> None:
+    """Say so when bf16 autocast was asked for on a CPU that only emulates it: the run is correct but several
+    times slower (a state-only MAE-ACT row: 10.5 s a step in bf16 vs 2.0 s in fp32 on a 2-core AVX2 EPYC)."""
+    if amp and device.type == "cpu" and not cpu_has_native_bf16():
+        log.warning(
+            "%s=true on a CPU without native bf16 (no %s flag in /proc/cpuinfo): oneDNN emulates it, several "
+            "times slower than fp32; %s=auto picks fp32 here",
+            key, " / ".join(BF16_CPU_FLAGS), key,
+        )  # fmt: skip
+
+
 def resolve_channels_last(setting: bool | str, observation: str) -> bool:
     """channels-last on or off: `setting` when it is a bool; ``auto`` = on for image policies."""
     if isinstance(setting, bool):
@@ -78,6 +89,7 @@ def resolve_fast_path(recipe: RecipeConfig, device: torch.device) -> RecipeConfi
     )
     if "auto" in (cfg.amp, cfg.channels_last):
         log.info("fast path (%s policy on %s): amp=%s, channels_last=%s", observation, device.type, amp, channels_last)
+    warn_if_emulated_bf16(amp, device)
     cfg.amp, cfg.channels_last = amp, channels_last
     return recipe
 
@@ -103,6 +115,7 @@ def resolve_inference_fast_path(
             and has_fast_bf16(device)
             and (device.type == "cuda" or h * w >= BF16_CPU_MIN_PIXELS)
         )
+    warn_if_emulated_bf16(amp, device, key="amp")
     return amp, resolve_channels_last(channels_last, observation)
 
 

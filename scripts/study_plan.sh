@@ -12,22 +12,22 @@
 # PCGrad screens of unified ACT, the D 128 rows (seed 0) and the stable-training ablation of separate insertion.
 # A row whose results are already in results/cpu-study-2 is skipped, on a fresh machine too (study_row.sh;
 # FORCE=1 reruns it); an interrupted row continues training from last.pt and evaluation from its episode journal.
-# Next: the stable-training ablation's unified twin (fp32, as its stable twin), the MAE-ACT PCGrad and presence
-# screens (bf16, train.amp=true, recorded in each row's timing.txt and config.yaml; shown to learn the same as fp32
-# for two-task state-only rows in results/fastpath-state); then the image variant (`images`, ~4 h a row).
+# Next: the stable-training ablation's unified twin, the MAE-ACT PCGrad and presence screens, all in fp32 as the
+# rows they are compared with (mae_act_ukh_d256 was trained in fp32; bf16 would be 1.6x faster a step on a CPU with
+# AMX/AVX512-BF16 and learns the same, results/fastpath-state, but an AVX2-only CPU emulates it, ~5x slower); then
+# the image variant (`images`, ~4 h a row).
 # Every row also evaluates last.pt when the selection picked an earlier step (ALSO_LAST=1).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 export ALSO_LAST=1
-BF16=train.amp=true  # the screens' precision (see above)
 QUEUE_A=(
   "study/mae_act_uh_d256_long 2" "study/act_separate_insertion_d256_unstable 2"  # skipped once their results exist
   "study/act_unified_d256_unstable 0"                                                     # stable training
-  "study/mae_act_ukh_d256_pcgrad 0 $BF16"                                                 # H3 for MAE-ACT
+  "study/mae_act_ukh_d256_pcgrad 0"                                                       # H3 for MAE-ACT
 )
 QUEUE_B=(
   "study/mae_act_u_d256_long 2" "study/act_separate_insertion_d256_unstable 1"
-  "study/mae_act_ukh_d256_presence 0 $BF16"                                               # H4 for MAE-ACT
+  "study/mae_act_ukh_d256_presence 0"                                                     # H4 for MAE-ACT
 )
 IMAGES_A=("study/act_unified_images 0" "study/act_separate_insertion_images 0")
 IMAGES_B=("study/mae_act_ukh_images 0" "study/act_separate_transfer_cube_images 0")

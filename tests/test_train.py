@@ -84,6 +84,10 @@ def test_resume_equals_uninterrupted_run(tiny_dataset_root, cache_dir, tmp_path)
         assert all(torch.equal(sa[k], sb[k]) for k in sa)
     assert a["best_val_loss"] == b["best_val_loss"]
     assert scalars(whole, "train/total_loss") == scalars(split, "train/total_loss")
+    # the record reproduces the run, not the launch: a resumed run's config.yaml is the uninterrupted one's
+    recorded = (split / "config.yaml").read_text().replace(str(split), str(whole))
+    assert recorded == (whole / "config.yaml").read_text()
+    assert load_recipe(split / "config.yaml").resume is False
 
 
 def test_resume_drops_rows_logged_after_the_checkpoint(tmp_path):
@@ -175,6 +179,24 @@ def test_native_bf16_is_read_from_the_cpu_flags(tmp_path):
     cpu = torch.device("cpu")
     assert resolve_amp(True, "state", cpu) and not resolve_amp(False, "images", cpu)
     assert resolve_amp("auto", "images", cpu) == cpu_has_native_bf16() and not resolve_amp("auto", "state", cpu)
+
+
+@pytest.mark.parametrize("native", [True, False])
+def test_explicit_bf16_on_an_emulating_cpu_is_warned(native, monkeypatch, caplog):
+    """``train.amp=true`` where oneDNN only emulates bf16 runs, several times slower: the log says so."""
+    import maeact.fastpath as fastpath
+
+    monkeypatch.setattr(fastpath, "cpu_has_native_bf16", lambda: native)
+    with caplog.at_level("WARNING", logger="maeact.fastpath"):
+        recipe = fastpath.resolve_fast_path(load_recipe("mini/act_separate_transfer_cube", ["train.amp=true"]),
+                                            torch.device("cpu"))  # fmt: skip
+        fastpath.warn_if_emulated_bf16(True, torch.device("cuda"))  # never about a GPU
+    assert recipe.train.amp is True  # the explicit setting still wins
+    warned = [r.getMessage() for r in caplog.records if "emulates" in r.getMessage()]
+    if native:
+        assert warned == []
+    else:
+        assert len(warned) == 1 and "train.amp=auto picks fp32 here" in warned[0]
 
 
 def test_bad_fast_path_value_is_one_line():

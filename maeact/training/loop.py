@@ -13,7 +13,7 @@ import logging
 import math
 import os
 import random
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -318,7 +318,9 @@ def _make_loggers(
     recipe: RecipeConfig, out: Path, dist: DistContext, payload: dict | None, step: int, extra: dict
 ) -> list[Logger]:
     out.mkdir(parents=True, exist_ok=True)
-    write_atomic(out / "config.yaml", lambda p: p.write_text(to_yaml(recipe)))
+    # The record reproduces the run from scratch: `resume` says how this launch started, not what was trained
+    # (a no-op resume of a finished run must leave config.yaml as it was).
+    write_atomic(out / "config.yaml", lambda p: p.write_text(to_yaml(replace(recipe, resume=False))))
     if payload is not None:
         truncate_scalars(out / "metrics", step)
     loggers: list[Logger] = [CSVLogger(exp_name="metrics", log_dir=str(out))]
