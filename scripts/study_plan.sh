@@ -12,22 +12,32 @@
 # PCGrad screens of unified ACT, the D 128 rows (seed 0) and the stable-training ablation of separate insertion.
 # A row whose results are already in results/cpu-study-2 is skipped, on a fresh machine too (study_row.sh;
 # FORCE=1 reruns it); an interrupted row continues training from last.pt and evaluation from its episode journal.
-# Next: the stable-training ablation's unified twin, the MAE-ACT PCGrad and presence screens, all in fp32 as the
-# rows they are compared with (mae_act_ukh_d256 was trained in fp32; bf16 would be 1.6x faster a step on a CPU with
+# Done 2026-12-17: the unified twin of the stable-training ablation (seed 0) and the MAE-ACT presence screen
+# (seed 0), both promising. Next: their seeds 1-2, the MAE-ACT PCGrad screen, D 128 seeds 1-2; the D 256 rows in
+# fp32 as the rows they are compared with (mae_act_ukh_d256 was trained in fp32; bf16 would be 1.6x faster a step on a CPU with
 # AMX/AVX512-BF16 and learns the same, results/fastpath-state, but an AVX2-only CPU emulates it, ~5x slower); then
 # the image variant (`images`, ~4 h a row).
 # Every row also evaluates last.pt when the selection picked an earlier step (ALSO_LAST=1).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 export ALSO_LAST=1
+# The D 128 rows' seed 0 ran in bf16 (train.amp=true, which learns the same for state rows, results/fastpath-state);
+# their other seeds do too where bf16 is native, and in fp32 where a CPU would only emulate it (~5x slower).
+D128_AMP=$(.venv/bin/python -c "from maeact.fastpath import cpu_has_native_bf16 as n; print('train.amp=' + str(n()).lower())")
 QUEUE_A=(
   "study/mae_act_uh_d256_long 2" "study/act_separate_insertion_d256_unstable 2"  # skipped once their results exist
-  "study/act_unified_d256_unstable 0"                                                     # stable training
+  "study/act_unified_d256_unstable 0" "study/act_unified_d256_unstable 1"                 # stable training
+  "study/mae_act_ukh_d256_presence 1"                                       # H4 for MAE-ACT: seed 0 screened well
   "study/mae_act_ukh_d256_pcgrad 0"                                                       # H3 for MAE-ACT
+  "study/act_unified_d128 1 $D128_AMP" "study/mae_act_ukh_d128 1 $D128_AMP"
+  "study/act_separate_insertion_d128 1 $D128_AMP" "study/act_separate_transfer_cube_d128 1 $D128_AMP"
 )
 QUEUE_B=(
   "study/mae_act_u_d256_long 2" "study/act_separate_insertion_d256_unstable 1"
-  "study/mae_act_ukh_d256_presence 0"                                                     # H4 for MAE-ACT
+  "study/mae_act_ukh_d256_presence 0" "study/mae_act_ukh_d256_presence 2"                 # H4 for MAE-ACT
+  "study/act_unified_d256_unstable 2"
+  "study/act_unified_d128 2 $D128_AMP" "study/mae_act_ukh_d128 2 $D128_AMP"
+  "study/act_separate_insertion_d128 2 $D128_AMP" "study/act_separate_transfer_cube_d128 2 $D128_AMP"
 )
 IMAGES_A=("study/act_unified_images 0" "study/act_separate_insertion_images 0")
 IMAGES_B=("study/mae_act_ukh_images 0" "study/act_separate_transfer_cube_images 0")
@@ -43,7 +53,9 @@ figures() {  # the verdict's comparisons: each pair b - a with a bootstrap inter
     --compare act_unified_d256_long@last mae_act_u_d256_long \
     --compare act_separate_d256_long mae_act_uh_d256_long --compare mae_act_u_d256_long mae_act_uh_d256_long \
     --compare act_separate_d128 act_separate_d256 --compare act_unified_d128 act_unified_d256 \
-    --compare mae_act_ukh_d128 mae_act_ukh_d256 --compare act_separate_d256 act_separate_d256_unstable
+    --compare mae_act_ukh_d128 mae_act_ukh_d256 --compare act_separate_d256 act_separate_d256_unstable \
+    --compare act_unified_d256 act_unified_d256_unstable --compare mae_act_ukh_d256 mae_act_ukh_d256_presence \
+    --compare act_separate_d256 mae_act_ukh_d256_presence
 }
 if [ "${1:-}" = figures ]; then figures; exit 0; fi
 if [ "${1:-}" = images ]; then  # recipes/_base/study_images.yaml: where its episodes go and why 120x160
