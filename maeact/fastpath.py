@@ -65,7 +65,7 @@ def resolve_amp(setting: bool | str, observation: str, device: torch.device) -> 
 def warn_if_emulated_bf16(amp: bool, device: torch.device, key: str = "train.amp") -> None:
     """Say so when bf16 autocast was asked for on a CPU that only emulates it: the run is correct but several
     times slower (a state-only MAE-ACT row: 10.5 s a step in bf16 vs 2.0 s in fp32 on a 2-core AVX2 EPYC)."""
-    if amp and device.type == "cpu" and not cpu_has_native_bf16():
+    if amp and device.type == "cpu" and not has_fast_bf16(device):
         log.warning(
             "%s=true on a CPU without native bf16 (no %s flag in /proc/cpuinfo): oneDNN emulates it, several "
             "times slower than fp32; %s=auto picks fp32 here",

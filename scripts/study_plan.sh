@@ -13,17 +13,18 @@
 # A row whose results are already in results/cpu-study-2 is skipped, on a fresh machine too (study_row.sh;
 # FORCE=1 reruns it); an interrupted row continues training from last.pt and evaluation from its episode journal.
 # Done 2026-12-17: the unified twin of the stable-training ablation (seed 0) and the MAE-ACT presence screen
-# (seed 0), both promising. Next: their seeds 1-2, the MAE-ACT PCGrad screen, D 128 seeds 1-2; the D 256 rows in
-# fp32 as the rows they are compared with (mae_act_ukh_d256 was trained in fp32; bf16 would be 1.6x faster a step on a CPU with
-# AMX/AVX512-BF16 and learns the same, results/fastpath-state, but an AVX2-only CPU emulates it, ~5x slower); then
-# the image variant (`images`, ~4 h a row).
+# (seed 0), both promising. Next: their seeds 1-2, the MAE-ACT PCGrad screen, D 128 seeds 1-2; the D 256 rows
+# in fp32 as the rows they are compared with (mae_act_ukh_d256 was trained in fp32; bf16 would be 1.6x faster a
+# step on a CPU with AMX/AVX512-BF16 and learns the same, results/fastpath-state, but an AVX2-only CPU emulates
+# it, ~5x slower); then the image variant (`images`, ~4 h a row).
 # Every row also evaluates last.pt when the selection picked an earlier step (ALSO_LAST=1).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 export ALSO_LAST=1
 # The D 128 rows' seed 0 ran in bf16 (train.amp=true, which learns the same for state rows, results/fastpath-state);
 # their other seeds do too where bf16 is native, and in fp32 where a CPU would only emulate it (~5x slower).
-D128_AMP=$(.venv/bin/python -c "from maeact.fastpath import cpu_has_native_bf16 as n; print('train.amp=' + str(n()).lower())")
+native_bf16="from maeact.fastpath import cpu_has_native_bf16 as n; print(str(n()).lower())"
+D128_AMP=train.amp=$(.venv/bin/python -c "$native_bf16")
 QUEUE_A=(
   "study/mae_act_uh_d256_long 2" "study/act_separate_insertion_d256_unstable 2"  # skipped once their results exist
   "study/act_unified_d256_unstable 0" "study/act_unified_d256_unstable 1"                 # stable training
