@@ -11,7 +11,9 @@ through the policy as at inference (no action chunk: z = 0, the prior), and the 
 and the demonstration's next actions in RAW joint units (radians; grippers 0-1: runs normalise with different
 statistics, so normalised errors are not comparable across runs; padded steps masked), averaged over the episodes in
 each phase of the episode (``--phases`` equal spans of its 400 steps); also the first action of each chunk (what
-the chunk executor acts on first) in the JSON. Prints a table per task and writes JSON. A
+the chunk executor acts on first) and the error by position in the chunk (``--horizons`` equal spans of the chunk,
+over the whole episode: without temporal ensemble a chunk runs open loop to its end, with it the early positions
+weigh most) in the JSON. Prints a table per task and writes JSON. A
 unified policy that fits held-out demonstrations as well as a separate one in every phase, yet succeeds less,
 has a closed-loop problem (states off the demonstrations), not a fitting one.
 
@@ -44,8 +46,18 @@ def chunk_l1(a: torch.Tensor, b: torch.Tensor, valid: torch.Tensor) -> torch.Ten
     return ((a - b).abs().mean(-1) * valid).sum(-1) / valid.sum(-1).clamp(min=1)
 
 
+def horizon_l1(a: torch.Tensor, b: torch.Tensor, valid: torch.Tensor, spans: int) -> tuple[np.ndarray, np.ndarray]:
+    """Summed |a - b| (joints averaged) and valid counts by span of chunk position: ``spans`` equal spans."""
+    err = ((a - b).abs().mean(-1) * valid).sum(0)  # [chunk]: summed over the episode's steps
+    span = np.minimum((np.arange(err.shape[0]) * spans) // err.shape[0], spans - 1)
+    sums, counts = np.zeros(spans), np.zeros(spans)
+    np.add.at(sums, span, err.numpy())
+    np.add.at(counts, span, valid.sum(0).numpy())
+    return sums, counts
+
+
 def phase_errors(
-    ckpt: Path, data_root: Path, phases: int, heldout: Path | None = None, qpos_noise: float = 0.0
+    ckpt: Path, data_root: Path, phases: int, heldout: Path | None = None, qpos_noise: float = 0.0, horizons: int = 10
 ) -> dict[str, dict]:
     policy, recipe, processor = load_policy(ckpt)
     tasks = list(recipe.data.tasks)
@@ -54,6 +66,7 @@ def phase_errors(
     out = {}
     for task_id, source in enumerate(find_sources(recipe.data, data_root)):
         sums, first_sums, shift_sums, counts = (np.zeros(phases) for _ in range(4))
+        horizon_sums, horizon_counts = np.zeros(horizons), np.zeros(horizons)
         episodes = list_episodes(task_folder(heldout, source.task)) if heldout else list(source.val)
         for k, path in enumerate(episodes):
             raw = _episode_rows(path, task_id, k, slots, [], None, chunk)
@@ -64,6 +77,9 @@ def phase_errors(
             target, valid = raw["action"], (~raw["action_is_pad"]).float()
             err = chunk_l1(pred, target, valid)
             first = (pred[:, 0] - target[:, 0]).abs().mean(-1)
+            h_sums, h_counts = horizon_l1(pred, target, valid, horizons)
+            horizon_sums += h_sums
+            horizon_counts += h_counts
             phase = np.minimum((np.arange(len(err)) * phases) // len(err), phases - 1)
             if qpos_noise:
                 noisy = inputs.clone()
@@ -81,6 +97,7 @@ def phase_errors(
             "chunk_l1_by_phase": (sums / counts).tolist(),
             "first_action_l1_by_phase": (first_sums / counts).tolist(),
             "chunk_l1": float(sums.sum() / counts.sum()),
+            "chunk_l1_by_horizon": (horizon_sums / np.maximum(horizon_counts, 1)).tolist(),
         }
         if qpos_noise:
             out[source.task]["qpos_noise"] = qpos_noise
@@ -89,13 +106,13 @@ def phase_errors(
     return out
 
 
-def print_table(title: str, rows: dict[str, dict], field: str, phases: int) -> None:
-    """One markdown table: a row per checkpoint, the overall value of ``field`` then its value by phase."""
+def print_table(title: str, rows: dict[str, dict], field: str, spans: int, by: str = "phase") -> None:
+    """One markdown table: a row per checkpoint, the overall value of ``field`` then its value by span."""
     print(f"\n{title}")
-    print("| checkpoint | all | " + " | ".join(f"p{i + 1}" for i in range(phases)) + " |")
-    print("| --- | --- |" + " --- |" * phases)
+    print("| checkpoint | all | " + " | ".join(f"{by[0]}{i + 1}" for i in range(spans)) + " |")
+    print("| --- | --- |" + " --- |" * spans)
     for ckpt, r in rows.items():
-        cells = " | ".join(f"{v:.3f}" for v in r[f"{field}_by_phase"])
+        cells = " | ".join(f"{v:.3f}" for v in r[f"{field}_by_{by}"])
         print(f"| {ckpt} | {r[field]:.3f} | {cells} |")
 
 
@@ -105,19 +122,23 @@ def main() -> None:
     parser.add_argument("--data-root", type=Path, default=Path("data"))
     parser.add_argument("--heldout-root", type=Path, default=None, help="fresh episodes, the same for every run")
     parser.add_argument("--phases", type=int, default=8)
+    parser.add_argument("--horizons", type=int, default=10, help="spans of the chunk for the error by chunk position")
     parser.add_argument("--qpos-noise", type=float, default=0.0, help="also measure the predictions' shift under "
                         "Gaussian qpos noise of this many standard deviations (0: off)")  # fmt: skip
     parser.add_argument("--out", type=Path, default=None)
     args = parser.parse_args()
     torch.set_num_threads(1)
     report = {
-        str(c): phase_errors(c, args.data_root, args.phases, args.heldout_root, args.qpos_noise) for c in args.ckpts
+        str(c): phase_errors(c, args.data_root, args.phases, args.heldout_root, args.qpos_noise, args.horizons)
+        for c in args.ckpts
     }
     where = f"episodes in {args.heldout_root}" if args.heldout_root else "each run's validation episodes"
     for task in dict.fromkeys(t for r in report.values() for t in r):
         rows = {ckpt: r[task] for ckpt, r in report.items() if task in r}
         print_table(f"{task}: held-out chunk L1 (raw joint units) by phase ({args.phases} spans), z = 0, {where}",
                     rows, "chunk_l1", args.phases)  # fmt: skip
+        print_table(f"{task}: the same by position in the chunk ({args.horizons} spans, h1 = the first actions)",
+                    rows, "chunk_l1", args.horizons, by="horizon")  # fmt: skip
         if args.qpos_noise:
             print_table(f"{task}: prediction shift (raw joint units) under qpos noise of {args.qpos_noise} std",
                         rows, "noise_shift", args.phases)  # fmt: skip
