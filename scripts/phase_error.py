@@ -10,12 +10,15 @@ demonstrations no run has seen, e.g. ``maeact collect --task insertion --episode
 through the policy as at inference (no action chunk: z = 0, the prior), and the L1 between the predicted chunk
 and the demonstration's next actions in RAW joint units (radians; grippers 0-1: runs normalise with different
 statistics, so normalised errors are not comparable across runs; padded steps masked), averaged over the episodes in
-each phase of the episode (``--phases`` equal spans of its 400 steps); also the first action of each chunk (what
-the chunk executor acts on first) and the error by position in the chunk (``--horizons`` equal spans of the chunk,
+each phase of the episode (``--phases`` equal spans of its 400 steps). Also in the JSON: the first action of each
+chunk (what the chunk executor acts on first); the error by position in the chunk (``--horizons`` equal spans,
 over the whole episode: without temporal ensemble a chunk runs open loop to its end, with it the early positions
-weigh most) in the JSON. Prints a table per task and writes JSON. A
-unified policy that fits held-out demonstrations as well as a separate one in every phase, yet succeeds less,
-has a closed-loop problem (states off the demonstrations), not a fitting one.
+weigh most); and the same for the episode's FIRST chunk alone (its start state is the same in every task but for
+the objects, and without temporal ensemble the policy runs that chunk blind for its whole length). Prints a table
+per task and writes JSON. A unified policy that fits held-out demonstrations as well as a separate one in every
+phase, yet succeeds less, has a closed-loop problem (states off the demonstrations), not a fitting one.
+
+``--joints 6,13`` measures only those action dimensions (here the grippers, 0-1 open).
 
 ``--qpos-noise S`` also measures how far the predictions move when the joint positions are off the
 demonstration: Gaussian noise of S standard deviations (normalised units, a fixed seed per episode: the same
@@ -57,47 +60,63 @@ def horizon_l1(a: torch.Tensor, b: torch.Tensor, valid: torch.Tensor, spans: int
 
 
 def phase_errors(
-    ckpt: Path, data_root: Path, phases: int, heldout: Path | None = None, qpos_noise: float = 0.0, horizons: int = 10
+    ckpt: Path,
+    data_root: Path,
+    phases: int,
+    heldout: Path | None = None,
+    qpos_noise: float = 0.0,
+    horizons: int = 10,
+    joints: list[int] | None = None,
 ) -> dict[str, dict]:
+    """Every error of the module docstring, per task the checkpoint was trained on; ``joints`` (indices into the
+    14-D action, e.g. [6, 13] the grippers) restricts every error to those joints."""
     policy, recipe, processor = load_policy(ckpt)
     tasks = list(recipe.data.tasks)
     slots = object_slots(tasks)
     chunk = recipe.model.chunk_size
+    on = list(joints) if joints else slice(None)
     out = {}
     for task_id, source in enumerate(find_sources(recipe.data, data_root)):
         sums, first_sums, shift_sums, counts = (np.zeros(phases) for _ in range(4))
         horizon_sums, horizon_counts = np.zeros(horizons), np.zeros(horizons)
+        first_chunk_sums, first_chunk_counts = np.zeros(horizons), np.zeros(horizons)
         episodes = list_episodes(task_folder(heldout, source.task)) if heldout else list(source.val)
         for k, path in enumerate(episodes):
             raw = _episode_rows(path, task_id, k, slots, [], None, chunk)
             batch = processor.training_batch(raw)
             inputs = batch.select("observation", "task_id")
             with torch.no_grad():
-                pred = processor.unnormalize_action(policy(inputs)["action_pred"], raw["task_id"])
-            target, valid = raw["action"], (~raw["action_is_pad"]).float()
+                pred = processor.unnormalize_action(policy(inputs)["action_pred"], raw["task_id"])[..., on]
+            target, valid = raw["action"][..., on], (~raw["action_is_pad"]).float()
             err = chunk_l1(pred, target, valid)
             first = (pred[:, 0] - target[:, 0]).abs().mean(-1)
             h_sums, h_counts = horizon_l1(pred, target, valid, horizons)
             horizon_sums += h_sums
             horizon_counts += h_counts
+            h_sums, h_counts = horizon_l1(pred[:1], target[:1], valid[:1], horizons)
+            first_chunk_sums += h_sums
+            first_chunk_counts += h_counts
             phase = np.minimum((np.arange(len(err)) * phases) // len(err), phases - 1)
             if qpos_noise:
                 noisy = inputs.clone()
                 gen = torch.Generator().manual_seed(k)
                 noisy.set(QPOS, noisy.get(QPOS) + qpos_noise * torch.randn(noisy.get(QPOS).shape, generator=gen))
                 with torch.no_grad():
-                    moved = processor.unnormalize_action(policy(noisy)["action_pred"], raw["task_id"])
+                    moved = processor.unnormalize_action(policy(noisy)["action_pred"], raw["task_id"])[..., on]
                 shift = chunk_l1(moved, pred, valid)
                 np.add.at(shift_sums, phase, shift.numpy())
             np.add.at(sums, phase, err.numpy())
             np.add.at(first_sums, phase, first.numpy())
             np.add.at(counts, phase, 1)
         out[source.task] = {
+            "joints": list(joints) if joints else "all",
             "episodes": [str(p) for p in episodes],
             "chunk_l1_by_phase": (sums / counts).tolist(),
             "first_action_l1_by_phase": (first_sums / counts).tolist(),
             "chunk_l1": float(sums.sum() / counts.sum()),
             "chunk_l1_by_horizon": (horizon_sums / np.maximum(horizon_counts, 1)).tolist(),
+            "first_chunk_l1": float(first_chunk_sums.sum() / max(first_chunk_counts.sum(), 1)),
+            "first_chunk_l1_by_horizon": (first_chunk_sums / np.maximum(first_chunk_counts, 1)).tolist(),
         }
         if qpos_noise:
             out[source.task]["qpos_noise"] = qpos_noise
@@ -125,11 +144,14 @@ def main() -> None:
     parser.add_argument("--horizons", type=int, default=10, help="spans of the chunk for the error by chunk position")
     parser.add_argument("--qpos-noise", type=float, default=0.0, help="also measure the predictions' shift under "
                         "Gaussian qpos noise of this many standard deviations (0: off)")  # fmt: skip
+    parser.add_argument("--joints", default=None, help="comma list of action indices to measure (default all 14; "
+                        "6,13: the grippers)")  # fmt: skip
     parser.add_argument("--out", type=Path, default=None)
     args = parser.parse_args()
+    joints = [int(j) for j in args.joints.split(",")] if args.joints else None
     torch.set_num_threads(1)
     report = {
-        str(c): phase_errors(c, args.data_root, args.phases, args.heldout_root, args.qpos_noise, args.horizons)
+        str(c): phase_errors(c, args.data_root, args.phases, args.heldout_root, args.qpos_noise, args.horizons, joints)
         for c in args.ckpts
     }
     where = f"episodes in {args.heldout_root}" if args.heldout_root else "each run's validation episodes"
@@ -139,6 +161,8 @@ def main() -> None:
                     rows, "chunk_l1", args.phases)  # fmt: skip
         print_table(f"{task}: the same by position in the chunk ({args.horizons} spans, h1 = the first actions)",
                     rows, "chunk_l1", args.horizons, by="horizon")  # fmt: skip
+        print_table(f"{task}: the episode's first chunk alone (t = 0), by position in the chunk",
+                    rows, "first_chunk_l1", args.horizons, by="horizon")  # fmt: skip
         if args.qpos_noise:
             print_table(f"{task}: prediction shift (raw joint units) under qpos noise of {args.qpos_noise} std",
                         rows, "noise_shift", args.phases)  # fmt: skip
