@@ -12,8 +12,9 @@
 # PCGrad screens of unified ACT, the D 128 rows (seed 0) and the stable-training ablation of separate insertion.
 # A row whose results are already in results/cpu-study-2 is skipped, on a fresh machine too (study_row.sh;
 # FORCE=1 reruns it); an interrupted row continues training from last.pt and evaluation from its episode journal.
-# Done 2026-12-17: the unified twin of the stable-training ablation (seed 0) and the MAE-ACT presence screen
-# (seed 0), both promising. Next: their seeds 1-2, the MAE-ACT PCGrad screen, D 128 seeds 1-2; the D 256 rows
+# Done 2026-12-17: the unified twin of the stable-training ablation (seeds 0, 1: 0.53, 0.01) and the MAE-ACT
+# presence screen (seeds 0, 2: 0.69, 0.18), neither replicated. Next: their third seeds, the MAE-ACT PCGrad
+# screen, D 128 seeds 1-2; the D 256 rows
 # in fp32 as the rows they are compared with (mae_act_ukh_d256 was trained in fp32; bf16 would be 1.6x faster a
 # step on a CPU with AMX/AVX512-BF16 and learns the same, results/fastpath-state, but an AVX2-only CPU emulates
 # it, ~5x slower); then the image variant (`images`, ~4 h a row).
