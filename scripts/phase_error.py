@@ -49,10 +49,15 @@ def chunk_l1(a: torch.Tensor, b: torch.Tensor, valid: torch.Tensor) -> torch.Ten
     return ((a - b).abs().mean(-1) * valid).sum(-1) / valid.sum(-1).clamp(min=1)
 
 
+def equal_spans(n: int, spans: int) -> np.ndarray:
+    """[n] the span (0 .. spans - 1) of each of n consecutive positions cut into ``spans`` equal spans."""
+    return np.minimum((np.arange(n) * spans) // n, spans - 1)
+
+
 def horizon_l1(a: torch.Tensor, b: torch.Tensor, valid: torch.Tensor, spans: int) -> tuple[np.ndarray, np.ndarray]:
     """Summed |a - b| (joints averaged) and valid counts by span of chunk position: ``spans`` equal spans."""
     err = ((a - b).abs().mean(-1) * valid).sum(0)  # [chunk]: summed over the episode's steps
-    span = np.minimum((np.arange(err.shape[0]) * spans) // err.shape[0], spans - 1)
+    span = equal_spans(err.shape[0], spans)
     sums, counts = np.zeros(spans), np.zeros(spans)
     np.add.at(sums, span, err.numpy())
     np.add.at(counts, span, valid.sum(0).numpy())
@@ -96,7 +101,7 @@ def phase_errors(
             h_sums, h_counts = horizon_l1(pred[:1], target[:1], valid[:1], horizons)
             first_chunk_sums += h_sums
             first_chunk_counts += h_counts
-            phase = np.minimum((np.arange(len(err)) * phases) // len(err), phases - 1)
+            phase = equal_spans(len(err), phases)
             if qpos_noise:
                 noisy = inputs.clone()
                 gen = torch.Generator().manual_seed(k)
