@@ -12,7 +12,7 @@
 #    curves) and the wall times into results/cpu-study-2/<recipe name>/seed<k>/ (no checkpoints in git).
 # With ALSO_LAST=1 it also evaluates last.pt (temporal ensemble, the same 100 episodes) into .../seed<k>/last/
 # when the selection picked an earlier step: what the run's final weights do, beside what the selection picked. Rerunning a finished row skips training
-# and any evaluation already newer than its checkpoint; a row whose results are in OUT but whose run folder is
+# and any evaluation already newer than its checkpoint (training is skipped once best_success.pt's evaluation is newer than last.pt); a row whose results are in OUT but whose run folder is
 # gone (a fresh machine) is skipped unless FORCE=1.
 #
 # Another study reuses it through the environment: OUT (results root, default results/cpu-study-2), RUNS (run
@@ -39,7 +39,11 @@ mkdir -p "$dest"
 export OMP_NUM_THREADS=1 MKL_NUM_THREADS=1  # one core per job; two jobs side by side on 2 cores
 t0=$(date +%s)
 resume=false; [ -f "$run/last.pt" ] && resume=true
-$BIN/maeact train recipe="$recipe" out="$run" train.seed="$seed" train.num_threads=1 resume=$resume "$@"
+if [ "$run/eval/eval.json" -nt "$run/last.pt" ]; then  # trained and evaluated: a rerun only refreshes the copies
+  echo "$recipe seed $seed: trained (its evaluation is newer than last.pt); skipping training"
+else
+  $BIN/maeact train recipe="$recipe" out="$run" train.seed="$seed" train.num_threads=1 resume=$resume "$@"
+fi
 t1=$(date +%s)
 if [ ! "$run/eval/eval.json" -nt "$run/best_success.pt" ]; then
   $BIN/maeact eval --ckpt "$run/best_success.pt" --episodes 50 --seeds 2 --temporal-ensemble both --workers 1 \
