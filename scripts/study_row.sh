@@ -38,7 +38,7 @@ fi
 mkdir -p "$dest"
 export OMP_NUM_THREADS=1 MKL_NUM_THREADS=1  # one core per job; two jobs side by side on 2 cores
 t0=$(date +%s)
-resume=false; [ -f "$run/last.pt" ] && resume=true
+resume=false; [ -d "$run" ] && resume=true  # from last.pt; a run killed before its first checkpoint starts over
 if [ "$run/eval/eval.json" -nt "$run/last.pt" ]; then  # trained and evaluated: a rerun only refreshes the copies
   echo "$recipe seed $seed: trained (its evaluation is newer than last.pt); skipping training"
 else
