@@ -14,9 +14,11 @@ each phase of the episode (``--phases`` equal spans of its 400 steps). Also in t
 chunk (what the chunk executor acts on first); the error by position in the chunk (``--horizons`` equal spans,
 over the whole episode: without temporal ensemble a chunk runs open loop to its end, with it the early positions
 weigh most); and the same for the episode's FIRST chunk alone (its start state is the same in every task but for
-the objects, and without temporal ensemble the policy runs that chunk blind for its whole length). Prints a table
-per task and writes JSON. A unified policy that fits held-out demonstrations as well as a separate one in every
-phase, yet succeeds less, has a closed-loop problem (states off the demonstrations), not a fitting one.
+the objects, and without temporal ensemble the policy runs that chunk blind for its whole length), with that
+chunk's mean over episodes, predicted and demonstrated (``first_chunk_mean_pred`` / ``_demo``, [chunk][joints];
+printed with ``--joints``). Prints a table per task and writes JSON. A unified policy that fits held-out
+demonstrations as well as a separate one in every phase, yet succeeds less, has a closed-loop problem (states off
+the demonstrations), not a fitting one.
 
 ``--joints 6,13`` measures only those action dimensions (here the grippers, 0-1 open).
 
@@ -64,6 +66,11 @@ def horizon_l1(a: torch.Tensor, b: torch.Tensor, valid: torch.Tensor, spans: int
     return sums, counts
 
 
+def mean_trace(chunks: list[torch.Tensor]) -> list[list[float]]:
+    """[chunk][joints] the mean over episodes of their first chunks (a first chunk is never padded: 400 > chunk)."""
+    return torch.stack(chunks).mean(0).round(decimals=4).tolist()
+
+
 def phase_errors(
     ckpt: Path,
     data_root: Path,
@@ -85,6 +92,7 @@ def phase_errors(
         sums, first_sums, shift_sums, counts = (np.zeros(phases) for _ in range(4))
         horizon_sums, horizon_counts = np.zeros(horizons), np.zeros(horizons)
         first_chunk_sums, first_chunk_counts = np.zeros(horizons), np.zeros(horizons)
+        first_pred, first_target = [], []  # the episode's first chunk itself, for its mean trace
         episodes = list_episodes(task_folder(heldout, source.task)) if heldout else list(source.val)
         for k, path in enumerate(episodes):
             raw = _episode_rows(path, task_id, k, slots, [], None, chunk)
@@ -101,6 +109,8 @@ def phase_errors(
             h_sums, h_counts = horizon_l1(pred[:1], target[:1], valid[:1], horizons)
             first_chunk_sums += h_sums
             first_chunk_counts += h_counts
+            first_pred.append(pred[0])
+            first_target.append(target[0])
             phase = equal_spans(len(err), phases)
             if qpos_noise:
                 noisy = inputs.clone()
@@ -122,6 +132,8 @@ def phase_errors(
             "chunk_l1_by_horizon": (horizon_sums / np.maximum(horizon_counts, 1)).tolist(),
             "first_chunk_l1": float(first_chunk_sums.sum() / max(first_chunk_counts.sum(), 1)),
             "first_chunk_l1_by_horizon": (first_chunk_sums / np.maximum(first_chunk_counts, 1)).tolist(),
+            "first_chunk_mean_pred": mean_trace(first_pred),
+            "first_chunk_mean_demo": mean_trace(first_target),
         }
         if qpos_noise:
             out[source.task]["qpos_noise"] = qpos_noise
@@ -138,6 +150,21 @@ def print_table(title: str, rows: dict[str, dict], field: str, spans: int, by: s
     for ckpt, r in rows.items():
         cells = " | ".join(f"{v:.3f}" for v in r[f"{field}_by_{by}"])
         print(f"| {ckpt} | {r[field]:.3f} | {cells} |")
+
+
+def print_trace(title: str, rows: dict[str, dict], joints: list[int], spans: int) -> None:
+    """One markdown table: a row per checkpoint and joint, the first chunk's mean at the end of each span."""
+    chunk = len(next(iter(rows.values()))["first_chunk_mean_pred"])
+    ends = [int(np.flatnonzero(equal_spans(chunk, spans) == k)[-1]) for k in range(spans)]
+    print(f"\n{title}")
+    print("| checkpoint | joint | " + " | ".join(f"step {e}" for e in ends) + " |")
+    print("| --- | --- |" + " --- |" * spans)
+    for ckpt, r in rows.items():
+        for j, joint in enumerate(joints):
+            cells = " | ".join(
+                f"{r['first_chunk_mean_pred'][e][j]:.2f} / {r['first_chunk_mean_demo'][e][j]:.2f}" for e in ends
+            )
+            print(f"| {ckpt} | {joint} | {cells} |")
 
 
 def main() -> None:
@@ -168,6 +195,9 @@ def main() -> None:
                     rows, "chunk_l1", args.horizons, by="horizon")  # fmt: skip
         print_table(f"{task}: the episode's first chunk alone (t = 0), by position in the chunk",
                     rows, "first_chunk_l1", args.horizons, by="horizon")  # fmt: skip
+        if joints:
+            print_trace(f"{task}: the first chunk's mean over episodes, predicted / demonstrated, by chunk step",
+                        rows, joints, args.horizons)  # fmt: skip
         if args.qpos_noise:
             print_table(f"{task}: prediction shift (raw joint units) under qpos noise of {args.qpos_noise} std",
                         rows, "noise_shift", args.phases)  # fmt: skip
