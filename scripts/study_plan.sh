@@ -29,16 +29,16 @@ D128_AMP=train.amp=$(.venv/bin/python -c "$native_bf16")
 QUEUE_A=(
   "study/mae_act_uh_d256_long 2" "study/act_separate_insertion_d256_unstable 2"  # skipped once their results exist
   "study/act_unified_d256_unstable 0" "study/act_unified_d256_unstable 1"                 # stable training
-  "study/act_unified_d128 1 $D128_AMP" "study/mae_act_ukh_d128 1 $D128_AMP"      # H1: the goal's 3 seeds at D 128
-  "study/act_separate_insertion_d128 1 $D128_AMP" "study/act_separate_transfer_cube_d128 1 $D128_AMP"
+  "study/act_separate_insertion_d128 1 $D128_AMP" "study/act_separate_transfer_cube_d128 1 $D128_AMP"  # H1: the
+  "study/act_unified_d128 1 $D128_AMP" "study/mae_act_ukh_d128 1 $D128_AMP"  # goal's 3 seeds at D 128, short rows first
   "study/mae_act_ukh_d256_presence 1"                          # H4 for MAE-ACT: the third seed (0.69, 0.18 so far)
   "study/mae_act_ukh_d256_pcgrad 0"                                                       # H3 for MAE-ACT
 )
 QUEUE_B=(
   "study/mae_act_u_d256_long 2" "study/act_separate_insertion_d256_unstable 1"
   "study/mae_act_ukh_d256_presence 0" "study/mae_act_ukh_d256_presence 2"                 # H4 for MAE-ACT
-  "study/act_unified_d128 2 $D128_AMP" "study/mae_act_ukh_d128 2 $D128_AMP"
   "study/act_separate_insertion_d128 2 $D128_AMP" "study/act_separate_transfer_cube_d128 2 $D128_AMP"
+  "study/act_unified_d128 2 $D128_AMP" "study/mae_act_ukh_d128 2 $D128_AMP"
   "study/act_unified_d256_unstable 2"                                        # the third seed (0.53, 0.01 so far)
 )
 IMAGES_A=("study/act_unified_images 0" "study/act_separate_insertion_images 0")
