@@ -55,7 +55,9 @@ figures() {  # the verdict's comparisons: each pair b - a with a bootstrap inter
     --compare act_unified_d256_long@last mae_act_u_d256_long \
     --compare act_separate_d256_long mae_act_uh_d256_long --compare mae_act_u_d256_long mae_act_uh_d256_long \
     --compare act_separate_d128 act_separate_d256 --compare act_unified_d128 act_unified_d256 \
-    --compare mae_act_ukh_d128 mae_act_ukh_d256 --compare act_separate_d256 act_separate_d256_unstable \
+    --compare mae_act_ukh_d128 mae_act_ukh_d256 --compare act_separate_d128 act_unified_d128 \
+    --compare act_separate_d128 mae_act_ukh_d128 --compare act_unified_d128 mae_act_ukh_d128 \
+    --compare act_separate_d256 act_separate_d256_unstable \
     --compare act_unified_d256 act_unified_d256_unstable --compare mae_act_ukh_d256 mae_act_ukh_d256_presence \
     --compare act_separate_d256 mae_act_ukh_d256_presence
 }
