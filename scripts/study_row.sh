@@ -11,9 +11,10 @@
 # 3. copies eval.json, table.md, config.yaml, the metrics CSVs (training, validation and selection-rollout
 #    curves) and the wall times into results/cpu-study-2/<recipe name>/seed<k>/ (no checkpoints in git).
 # With ALSO_LAST=1 it also evaluates last.pt (temporal ensemble, the same 100 episodes) into .../seed<k>/last/
-# when the selection picked an earlier step: what the run's final weights do, beside what the selection picked. Rerunning a finished row skips training
-# and any evaluation already newer than its checkpoint (training is skipped once best_success.pt's evaluation is newer than last.pt); a row whose results are in OUT but whose run folder is
-# gone (a fresh machine) is skipped unless FORCE=1.
+# when the selection picked an earlier step: what the run's final weights do, beside what the selection picked.
+# Rerunning a finished row skips training (once best_success.pt's evaluation is newer than last.pt) and any
+# evaluation already newer than its checkpoint; a row whose results are in OUT but whose run folder is gone (a
+# fresh machine) is skipped unless FORCE=1.
 #
 # Another study reuses it through the environment: OUT (results root, default results/cpu-study-2), RUNS (run
 # root, default runs/cpu-study-2), COMMAND (how timing.txt names the command, default this script).
