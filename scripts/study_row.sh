@@ -17,7 +17,9 @@
 # fresh machine) is skipped unless FORCE=1.
 #
 # Another study reuses it through the environment: OUT (results root, default results/cpu-study-2), RUNS (run
-# root, default runs/cpu-study-2), COMMAND (how timing.txt names the command, default this script).
+# root, default runs/cpu-study-2), COMMAND (how timing.txt names the command, default this script). WORKERS
+# (default 1: two rows side by side on 2 cores) sets the evaluation's worker processes; a row running alone can take
+# WORKERS=2 (the episodes are the same for any number of workers, tests/test_evaluate.py).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 recipe=$1; seed=$2; shift 2
@@ -25,6 +27,7 @@ BIN=.venv/bin
 OUT=${OUT:-results/cpu-study-2}
 RUNS=${RUNS:-runs/cpu-study-2}
 COMMAND=${COMMAND:-bash scripts/study_row.sh}
+WORKERS=${WORKERS:-1}
 name=${recipe#*/}
 run="$RUNS/$name/seed$seed"
 dest="$OUT/$name/seed$seed"
@@ -47,7 +50,7 @@ else
 fi
 t1=$(date +%s)
 if [ ! "$run/eval/eval.json" -nt "$run/best_success.pt" ]; then
-  $BIN/maeact eval --ckpt "$run/best_success.pt" --episodes 50 --seeds 2 --temporal-ensemble both --workers 1 \
+  $BIN/maeact eval --ckpt "$run/best_success.pt" --episodes 50 --seeds 2 --temporal-ensemble both --workers "$WORKERS" \
     --out "$run/eval"
   t2=$(date +%s)
   printf 'recipe %s\nseed %s\noverrides %s\ntrain_s %d\neval_s %d\ncommand %s %s %s %s\n' \
@@ -59,7 +62,7 @@ step_of() { $BIN/python -c "from maeact.checkpoint import read_checkpoint as r; 
 if [ -n "${ALSO_LAST:-}" ] && [ ! "$run/eval_last/eval.json" -nt "$run/last.pt" ] \
   && [ "$(step_of "$run/last.pt")" != "$(step_of "$run/best_success.pt")" ]; then
   t2=$(date +%s)
-  $BIN/maeact eval --ckpt "$run/last.pt" --episodes 50 --seeds 2 --temporal-ensemble on --workers 1 \
+  $BIN/maeact eval --ckpt "$run/last.pt" --episodes 50 --seeds 2 --temporal-ensemble on --workers "$WORKERS" \
     --out "$run/eval_last"
   printf 'eval_last_s %d\ncommand ALSO_LAST=1 %s %s %s %s\n' $(($(date +%s) - t2)) "$COMMAND" "$recipe" "$seed" "$*" \
     > "$dest/timing_last.txt"
