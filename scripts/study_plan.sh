@@ -12,9 +12,9 @@
 # PCGrad screens of unified ACT, the D 128 rows (seed 0) and the stable-training ablation of separate insertion.
 # A row whose results are already in results/cpu-study-2 is skipped, on a fresh machine too (study_row.sh;
 # FORCE=1 reruns it); an interrupted row continues training from last.pt and evaluation from its episode journal.
-# Done 2026-12-17: the unified twin of the stable-training ablation (seeds 0, 1: 0.53, 0.01) and the MAE-ACT
-# presence screen (seeds 0, 2: 0.69, 0.18), neither replicated; D 128 seeds 1-2 (the goal's 3 seeds). Next:
-# those screens' third seeds and the MAE-ACT PCGrad screen; the D 256 rows
+# Done 2026-12-17: the unified twin of the stable-training ablation (seeds 0, 1: 0.53, 0.01), the MAE-ACT
+# presence screen (seeds 0, 1, 2: 0.69, 0.40, 0.18) and D 128 seeds 1-2 (the goal's 3 seeds). Next: the
+# twin's third seed and the MAE-ACT PCGrad screen; the D 256 rows
 # in fp32 as the rows they are compared with (mae_act_ukh_d256 was trained in fp32; bf16 would be 1.6x faster a
 # step on a CPU with AMX/AVX512-BF16 and learns the same, results/fastpath-state, but an AVX2-only CPU emulates
 # it, ~5x slower); then the image variant (`images`, ~4 h a row).
@@ -32,7 +32,7 @@ QUEUE_A=(
   # H1: the goal's 3 seeds at D 128, the short (separate) rows first
   "study/act_separate_insertion_d128 1 $D128_AMP" "study/act_separate_transfer_cube_d128 1 $D128_AMP"
   "study/act_unified_d128 1 $D128_AMP" "study/mae_act_ukh_d128 1 $D128_AMP"
-  "study/mae_act_ukh_d256_presence 1"                          # H4 for MAE-ACT: the third seed (0.69, 0.18 so far)
+  "study/mae_act_ukh_d256_presence 1"                                       # H4 for MAE-ACT: the third seed
   "study/mae_act_ukh_d256_pcgrad 0"                                                       # H3 for MAE-ACT
 )
 QUEUE_B=(
