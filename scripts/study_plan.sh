@@ -14,7 +14,7 @@
 # FORCE=1 reruns it); an interrupted row continues training from last.pt and evaluation from its episode journal.
 # Done 2026-12-17: the unified twin of the stable-training ablation (seeds 0, 1: 0.53, 0.01), the MAE-ACT
 # presence screen (seeds 0, 1, 2: 0.69, 0.40, 0.18) and D 128 seeds 1-2 (the goal's 3 seeds). Next: the
-# twin's third seed and the MAE-ACT PCGrad screen; the D 256 rows
+# twin's third seed, the MAE-ACT PCGrad screen and presence flags at 12000 steps; the D 256 rows
 # in fp32 as the rows they are compared with (mae_act_ukh_d256 was trained in fp32; bf16 would be 1.6x faster a
 # step on a CPU with AMX/AVX512-BF16 and learns the same, results/fastpath-state, but an AVX2-only CPU emulates
 # it, ~5x slower); then the image variant (`images`, ~4 h a row).
@@ -41,10 +41,16 @@ QUEUE_B=(
   "study/act_separate_insertion_d128 2 $D128_AMP" "study/act_separate_transfer_cube_d128 2 $D128_AMP"
   "study/act_unified_d128 2 $D128_AMP" "study/mae_act_ukh_d128 2 $D128_AMP"
   "study/act_unified_d256_unstable 2"                                        # the third seed (0.53, 0.01 so far)
+  "study/mae_act_ukh_d256_presence_long 0"   # H4 x H2: flags lift MAE-ACT at 3000 steps; do they at 12000 (~5 h)?
 )
 IMAGES_A=("study/act_unified_images 0" "study/act_separate_insertion_images 0")
 IMAGES_B=("study/mae_act_ukh_images 0" "study/act_separate_transfer_cube_images 0")
 figures() {  # the verdict's comparisons: each pair b - a with a bootstrap interval over seeds and episodes
+  local queued=()  # pairs with rows still queued, once their first results exist
+  if compgen -G "results/cpu-study-2/mae_act_ukh_d256_presence_long/seed*/eval.json" > /dev/null; then
+    queued+=(--compare mae_act_ukh_d256_long mae_act_ukh_d256_presence_long)
+    queued+=(--compare act_separate_d256_long mae_act_ukh_d256_presence_long)
+  fi
   .venv/bin/python viz/study.py results/cpu-study-2 --out results/cpu-study-2/figures \
     --compare act_separate_d256_long mae_act_ukh_d256_long --compare act_unified_d256_long mae_act_ukh_d256_long \
     --compare act_separate_d256_long act_unified_d256_long \
@@ -60,7 +66,7 @@ figures() {  # the verdict's comparisons: each pair b - a with a bootstrap inter
     --compare act_separate_d128 mae_act_ukh_d128 --compare act_unified_d128 mae_act_ukh_d128 \
     --compare act_separate_d256 act_separate_d256_unstable \
     --compare act_unified_d256 act_unified_d256_unstable --compare mae_act_ukh_d256 mae_act_ukh_d256_presence \
-    --compare act_separate_d256 mae_act_ukh_d256_presence
+    --compare act_separate_d256 mae_act_ukh_d256_presence "${queued[@]}"
 }
 if [ "${1:-}" = figures ]; then figures; exit 0; fi
 if [ "${1:-}" = images ]; then  # recipes/_base/study_images.yaml: where its episodes go and why 120x160
