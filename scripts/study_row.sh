@@ -18,8 +18,9 @@
 #
 # Another study reuses it through the environment: OUT (results root, default results/cpu-study-2), RUNS (run
 # root, default runs/cpu-study-2), COMMAND (how timing.txt names the command, default this script). WORKERS
-# (default 1: two rows side by side on 2 cores) sets the evaluation's worker processes; a row running alone can take
-# WORKERS=2 (the episodes are the same for any number of workers, tests/test_evaluate.py).
+# (default 1: two rows side by side on 2 cores) sets the evaluation's worker processes, recorded in timing.txt
+# beside the wall times; a row running alone can take WORKERS=2 (the episodes are the same for any number of
+# workers, tests/test_evaluate.py).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 recipe=$1; seed=$2; shift 2
@@ -53,8 +54,8 @@ if [ ! "$run/eval/eval.json" -nt "$run/best_success.pt" ]; then
   $BIN/maeact eval --ckpt "$run/best_success.pt" --episodes 50 --seeds 2 --temporal-ensemble both --workers "$WORKERS" \
     --out "$run/eval"
   t2=$(date +%s)
-  printf 'recipe %s\nseed %s\noverrides %s\ntrain_s %d\neval_s %d\ncommand %s %s %s %s\n' \
-    "$recipe" "$seed" "$*" $((t1 - t0)) $((t2 - t1)) "$COMMAND" "$recipe" "$seed" "$*" > "$dest/timing.txt"
+  printf 'recipe %s\nseed %s\noverrides %s\ntrain_s %d\neval_s %d\neval_workers %s\ncommand %s %s %s %s\n' \
+    "$recipe" "$seed" "$*" $((t1 - t0)) $((t2 - t1)) "$WORKERS" "$COMMAND" "$recipe" "$seed" "$*" > "$dest/timing.txt"
   echo "$recipe seed $seed: train $((t1 - t0)) s, eval $((t2 - t1)) s"
 fi
 cp "$run/eval/eval.json" "$run/eval/table.md" "$run/config.yaml" "$dest/"
@@ -64,8 +65,8 @@ if [ -n "${ALSO_LAST:-}" ] && [ ! "$run/eval_last/eval.json" -nt "$run/last.pt" 
   t2=$(date +%s)
   $BIN/maeact eval --ckpt "$run/last.pt" --episodes 50 --seeds 2 --temporal-ensemble on --workers "$WORKERS" \
     --out "$run/eval_last"
-  printf 'eval_last_s %d\ncommand ALSO_LAST=1 %s %s %s %s\n' $(($(date +%s) - t2)) "$COMMAND" "$recipe" "$seed" "$*" \
-    > "$dest/timing_last.txt"
+  printf 'eval_last_s %d\neval_workers %s\ncommand ALSO_LAST=1 %s %s %s %s\n' $(($(date +%s) - t2)) "$WORKERS" \
+    "$COMMAND" "$recipe" "$seed" "$*" > "$dest/timing_last.txt"
 fi
 if [ -f "$run/eval_last/eval.json" ]; then mkdir -p "$dest/last"; cp "$run/eval_last/"{eval.json,table.md} "$dest/last/"; fi
 rm -rf "$dest/metrics"; cp -r "$run/metrics/scalars" "$dest/metrics"
