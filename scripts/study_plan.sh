@@ -46,12 +46,8 @@ QUEUE_B=(
 IMAGES_A=("study/act_unified_images 0" "study/act_separate_insertion_images 0")
 IMAGES_B=("study/mae_act_ukh_images 0" "study/act_separate_transfer_cube_images 0")
 figures() {  # the verdict's comparisons: each pair b - a with a bootstrap interval over seeds and episodes
-  local queued=()  # pairs with rows still queued, once their first results exist
-  if compgen -G "results/cpu-study-2/mae_act_ukh_d256_presence_long/seed*/eval.json" > /dev/null; then
-    queued+=(--compare mae_act_ukh_d256_long mae_act_ukh_d256_presence_long)
-    queued+=(--compare act_separate_d256_long mae_act_ukh_d256_presence_long)
-  fi
-  .venv/bin/python viz/study.py results/cpu-study-2 --out results/cpu-study-2/figures \
+  # (--pending: a pair whose row is still queued is listed as pending until that row has results)
+  .venv/bin/python viz/study.py results/cpu-study-2 --out results/cpu-study-2/figures --pending \
     --compare act_separate_d256_long mae_act_ukh_d256_long --compare act_unified_d256_long mae_act_ukh_d256_long \
     --compare act_separate_d256_long act_unified_d256_long \
     --compare act_separate_d256_long@last mae_act_ukh_d256_long@last \
@@ -66,7 +62,9 @@ figures() {  # the verdict's comparisons: each pair b - a with a bootstrap inter
     --compare act_separate_d128 mae_act_ukh_d128 --compare act_unified_d128 mae_act_ukh_d128 \
     --compare act_separate_d256 act_separate_d256_unstable \
     --compare act_unified_d256 act_unified_d256_unstable --compare mae_act_ukh_d256 mae_act_ukh_d256_presence \
-    --compare act_separate_d256 mae_act_ukh_d256_presence "${queued[@]}"
+    --compare act_separate_d256 mae_act_ukh_d256_presence \
+    --compare mae_act_ukh_d256_long mae_act_ukh_d256_presence_long \
+    --compare act_separate_d256_long mae_act_ukh_d256_presence_long
 }
 if [ "${1:-}" = figures ]; then figures; exit 0; fi
 if [ "${1:-}" = images ]; then  # recipes/_base/study_images.yaml: where its episodes go and why 120x160

@@ -154,7 +154,7 @@ def test_bootstrap_difference_covers_both_levels_of_uncertainty():
     assert (tie.low, tie.high, tie.p_b_better, tie.p_b_worse) == (0.0, 0.0, 0.0, 0.0)
 
 
-def test_study_compare_tabulates_row_differences_and_names_unknown_rows(tmp_path):
+def test_study_compare_tabulates_row_differences_names_unknown_rows_and_lists_pending_ones(tmp_path):
     for seed, ins in enumerate([0.2, 0.3, 0.25]):
         _run(tmp_path, "act_unified_d256", seed, {"insertion": ins}, {"insertion": [ins]})
         _run(tmp_path, "mae_act_ukh_d256", seed, {"insertion": ins + 0.4}, {"insertion": [ins]})
@@ -166,6 +166,11 @@ def test_study_compare_tabulates_row_differences_and_names_unknown_rows(tmp_path
     assert "| 0.25 (3 seeds) | 0.65 (3 seeds) | +0.40 |" in line and line.endswith("| 1.000 / 0.000 |")
     with pytest.raises(SystemExit, match=r"--compare names no row .*: act_unified; the rows are act_unified_d256"):
         study.main([str(tmp_path), "--compare", "act_unified", "mae_act_ukh_d256"])
+    study.main([str(tmp_path), "--out", str(tmp_path / "fig"), "--pending", "--compare", "act_unified_d256",
+                "mae_act_ukh_d256", "--compare", "mae_act_ukh_d256", "mae_act_ukh_d256_queued"])  # fmt: skip
+    text = (tmp_path / "fig" / "study.md").read_text()
+    assert "| act_unified_d256 | mae_act_ukh_d256 | Peg Insertion | w/ TE" in text
+    assert "## Pending comparisons" in text and "- mae_act_ukh_d256 vs mae_act_ukh_d256_queued" in text
 
 
 def _episodes(folder: Path, row: str, seed: int, task: str, counts: list[int]) -> None:

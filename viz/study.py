@@ -11,7 +11,8 @@ training seeds, with each seed's value and episode count), ``curves.png`` (selec
 mean over seeds with a min-max band, separate vs unified side by side per task) and ``success.png`` (bars with
 the std over training seeds as error bars); study.md also tabulates how much each selection curve swings
 between points, against an independent-sampling floor. ``--compare A B`` adds the difference of two rows per task
-and mode with a bootstrap interval over training seeds and episodes.
+and mode with a bootstrap interval over training seeds and episodes; with ``--pending`` a pair naming a row that has
+no results yet (a plan still running) is listed as pending instead of being an error.
 
     python viz/study.py results/cpu-study-2 --out results/cpu-study-2/figures
 """
@@ -384,12 +385,19 @@ def main(argv: list[str] | None = None) -> None:
         help="also tabulate B - A per task and mode with a bootstrap 95%% interval (repeatable; row names as in "
         "study.md, e.g. --compare act_separate_d256_long mae_act_ukh_d256_long)",
     )  # fmt: skip
+    parser.add_argument(
+        "--pending", action="store_true",
+        help="a --compare pair naming a row with no results yet is listed as pending instead of an error",
+    )  # fmt: skip
     args = parser.parse_args(argv)
     rows = load_study(args.folder)
     if not rows:
         raise SystemExit(f"error: no <row>/seed<k>/eval.json under {args.folder}; run scripts/study_row.sh first")
-    unknown = sorted({name for pair in args.compare for name in pair} - set(rows))
-    if unknown:
+    pairs = [tuple(pair) for pair in args.compare]
+    unknown = sorted({name for pair in pairs for name in pair} - set(rows))
+    pending = [pair for pair in pairs if set(pair) & set(unknown)] if args.pending else []
+    pairs = [pair for pair in pairs if pair not in pending]
+    if unknown and not args.pending:
         raise SystemExit(f"error: --compare names no row of {args.folder}: {', '.join(unknown)}; "
                          f"the rows are {', '.join(rows)}")  # fmt: skip
     tasks = registry_order(t for row in rows.values() for t in row.runs)
@@ -413,11 +421,16 @@ def main(argv: list[str] | None = None) -> None:
             "every point replays the same selection episodes), and how far the last point is below the peak",
             swings,
         ]
-    if args.compare:
+    if pairs:
         sections += [
             "## Differences between rows (b - a; 95% interval of a two-level bootstrap over training seeds and "
             "episodes, narrower than the truth with 2-3 seeds: viz/bootstrap.py)",
-            comparison_table(rows, [tuple(p) for p in args.compare], tasks),
+            comparison_table(rows, pairs, tasks),
+        ]
+    if pending:
+        sections += [
+            "## Pending comparisons (a row without results yet)",
+            "\n".join(f"- {a} vs {b}" for a, b in pending),
         ]
     text = "\n\n".join(sections)
     (out / "study.md").write_text(text + "\n")
