@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import ast
 import json
+import re
+from pathlib import Path
 
 import pytest
 import torch
@@ -27,6 +30,53 @@ def test_six_task_registry_and_object_kinds():
     assert len(SIX) == 6
     # one slot group per object KIND: the four new tasks add only the blue cube and the bin
     assert len(object_kinds(SIX)) == len(object_kinds(["insertion", "transfer_cube"])) + 2
+
+
+# Where a task may be named in code outside envs/: the default of an unset ``data.tasks``, and the paper's
+# reference numbers (data about its two tasks, not behaviour).
+TASK_NAME_ALLOWED = {
+    ("maeact/config.py", "transfer_cube"),
+    ("viz/paper.py", "insertion"),
+    ("viz/paper.py", "transfer_cube"),
+}
+
+
+def _code_strings(path: Path) -> set[str]:
+    """The string constants of a Python file, docstrings excluded (examples there are documentation)."""
+    tree = ast.parse(path.read_text())
+    docstrings = {
+        id(node.body[0].value)
+        for node in ast.walk(tree)
+        if isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef))
+        and node.body
+        and isinstance(node.body[0], ast.Expr)
+        and isinstance(node.body[0].value, ast.Constant)
+    }
+    return {
+        node.value
+        for node in ast.walk(tree)
+        if isinstance(node, ast.Constant) and isinstance(node.value, str) and id(node) not in docstrings
+    }
+
+
+def test_no_task_is_named_in_code_outside_the_registry():
+    """Adding a task is one ``register(...)`` in envs/: the framework (package, viz) never branches on a name."""
+    root = Path(__file__).resolve().parents[1]
+    files = [
+        f
+        for folder in ("maeact", "viz")
+        for f in sorted((root / folder).rglob("*.py"))
+        if not f.relative_to(root).as_posix().startswith(("maeact/envs/", "maeact/recipes/"))
+    ]
+    assert len(files) > 20
+    named = {
+        (f.relative_to(root).as_posix(), task)
+        for f in files
+        for text in _code_strings(f)
+        for task in SIX
+        if re.search(rf"(?<![a-z]){task}(?![a-z])", text)
+    }
+    assert named <= TASK_NAME_ALLOWED, f"task names in code outside maeact/envs/: {sorted(named - TASK_NAME_ALLOWED)}"
 
 
 @pytest.mark.parametrize("name", UNIFIED + SEPARATE)
