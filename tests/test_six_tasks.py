@@ -22,7 +22,7 @@ from maeact.processor import POSE_DIM, object_kinds
 from .conftest import TINY, TINY_MODEL
 
 SIX = list(TASKS)
-UNIFIED = ["mini/act_unified_six", "mini/mae_act_ukh_six"]
+UNIFIED = ["mini/act_unified_six", "mini/mae_act_ukh_six", "mini/mae_act_u_six"]
 SEPARATE = [f"mini/act_separate_{t}_six" for t in SIX]
 
 
@@ -92,7 +92,8 @@ def test_six_task_recipes_are_the_study_scale_on_the_registry(name):
     assert m.env_state_dim == POSE_DIM * len(object_kinds(r.data.tasks))
     assert (t.lr_schedule, t.ema, t.eval_every, t.steps, t.batch_size, t.lr) == ("cosine", 0.998, 500, 3000, 8, 1e-4)
     row = {"mini/act_unified_six": ("act_unified", "positional", "shared", False),
-           "mini/mae_act_ukh_six": ("mae_act_ukh", "mixture", "task", True)}.get(name)  # fmt: skip
+           "mini/mae_act_ukh_six": ("mae_act_ukh", "mixture", "task", True),
+           "mini/mae_act_u_six": ("mae_act_u", "mixture", "shared", False)}.get(name)  # fmt: skip
     expected = row or ("act_separate", "positional", "shared", False)
     assert (r.paper_row, m.queries, m.heads, r.loss.latent) == expected
 
