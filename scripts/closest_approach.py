@@ -39,28 +39,35 @@ DISTMAX = 1.0
 """Farthest surface distance measured (m): beyond it mj_geomDistance reports this bound, far beyond any grasp."""
 
 
-def object_geoms(model, joint: str) -> list[int]:
-    """The geoms of the body that the object's free joint moves."""
-    body = model.jnt_bodyid[model.name2id(joint, "joint")]
-    return [g for g in range(model.ngeom) if model.geom_bodyid[g] == body]
+def geom_pairs(model, objects: tuple[str, ...]) -> dict[str, dict[str, list[tuple[int, int]]]]:
+    """object joint -> gripper -> the (finger geom, object geom) id pairs to measure, resolved once per episode
+    (the object's geoms are those of the body its free joint moves)."""
+    out = {}
+    for joint in objects:
+        body = model.jnt_bodyid[model.name2id(joint, "joint")]
+        geoms = [g for g in range(model.ngeom) if model.geom_bodyid[g] == body]
+        out[joint] = {
+            gripper: [(model.name2id(finger, "geom"), g) for finger in fingers for g in geoms]
+            for gripper, fingers in GRIPPERS.items()
+        }
+    return out
 
 
-def gripper_gaps(physics, objects: tuple[str, ...]) -> dict[str, dict[str, np.ndarray]]:
+def gripper_gaps(physics, pairs: dict[str, dict[str, list[tuple[int, int]]]]) -> dict[str, dict[str, np.ndarray]]:
     """object joint -> gripper -> [gap, dx, dy, dz] (m): the smallest surface distance between the gripper's finger
-    geoms and the object's geoms (0 = touching, MuJoCo's ``mj_geomDistance``) and the vector from the object's
-    nearest point to the finger's there (dz > 0: the finger above the object)."""
+    geoms and the object's geoms (``pairs`` from :func:`geom_pairs`; 0 = touching, MuJoCo's ``mj_geomDistance``)
+    and the vector from the object's nearest point to the finger's there (dz > 0: the finger above the object)."""
     m, d = physics.model.ptr, physics.data.ptr
     fromto = np.zeros(6)
     out = {}
-    for joint in objects:
+    for joint, per_gripper in pairs.items():
         out[joint] = {}
-        for gripper, fingers in GRIPPERS.items():
+        for gripper, ids in per_gripper.items():
             best = np.array([np.inf, 0.0, 0.0, 0.0])
-            for finger in fingers:
-                for geom in object_geoms(physics.model, joint):
-                    gap = mujoco.mj_geomDistance(m, d, physics.model.name2id(finger, "geom"), geom, DISTMAX, fromto)
-                    if gap < best[0]:
-                        best = np.array([gap, *(fromto[:3] - fromto[3:])])
+            for finger, geom in ids:
+                gap = mujoco.mj_geomDistance(m, d, finger, geom, DISTMAX, fromto)
+                if gap < best[0]:
+                    best = np.array([gap, *(fromto[:3] - fromto[3:])])
             out[joint][gripper] = best
     return out
 
@@ -69,8 +76,15 @@ def episode(worker: RolloutWorker, ckpt: str, task: str, i: int, temporal_ensemb
     """One reported-seed episode and every gripper's closest approach to every object."""
     objects = get_task(task).objects
     trace: list[dict] = []
+    pairs: dict = {}
+
+    def measure(env, td) -> None:
+        if not pairs:  # the env exists only once the episode runs
+            pairs.update(geom_pairs(env.sim.physics.model, objects))
+        trace.append(gripper_gaps(env.sim.physics, pairs))
+
     job = EpisodeJob(ckpt, task, EVAL_SEED_BASE, i, temporal_ensemble, render_size=None, shadows=False)
-    result = worker.run(job, on_step=lambda env, td: trace.append(gripper_gaps(env.sim.physics, objects)))
+    result = worker.run(job, on_step=measure)
     closest = {}
     for joint in objects:
         closest[joint] = {}

@@ -25,13 +25,14 @@ def test_gripper_gaps_is_the_surface_distance_with_the_finger_above_the_object()
     task = get_task("transfer_cube")
     sim = Sim(task)
     sim.reset(task.sample_objects(np.random.default_rng(0)))
+    pairs = approach.geom_pairs(sim.physics.model, task.objects)
     _cube_at(sim, np.array([0.0, 0.0, -0.10]))  # 10 cm below the finger geom's centre
-    gap, dx, dy, dz = approach.gripper_gaps(sim.physics, task.objects)["red_box_joint"]["right"]
+    gap, dx, dy, dz = approach.gripper_gaps(sim.physics, pairs)["red_box_joint"]["right"]
     assert 0.0 < gap < 0.10 and dz == pytest.approx(gap, abs=0.01) and abs(dx) < 0.01 and abs(dy) < 0.01
-    far = approach.gripper_gaps(sim.physics, task.objects)["red_box_joint"]["left"][0]
+    far = approach.gripper_gaps(sim.physics, pairs)["red_box_joint"]["left"][0]
     assert far > 0.2  # the left gripper starts on the other side of the table
     _cube_at(sim, np.zeros(3))  # overlapping the finger: touching or penetrating
-    assert approach.gripper_gaps(sim.physics, task.objects)["red_box_joint"]["right"][0] <= 0.0
+    assert approach.gripper_gaps(sim.physics, pairs)["red_box_joint"]["right"][0] <= 0.0
 
 
 def _episode(stage: int, right_cm: float, dz: float) -> dict:
