@@ -37,6 +37,12 @@ def eval_seeds(n: int, base: int = EVAL_SEED_BASE) -> list[int]:
     return [base + SEED_STRIDE * j for j in range(n)]
 
 
+def start_objects(task: str, seed: int, episode: int) -> np.ndarray:
+    """Episode ``episode`` of seed group ``seed``'s initial object poses (``env_state``): the one draw every
+    evaluation rollout, and every diagnostic that needs an episode's start, makes."""
+    return get_task(task).sample_objects(np.random.default_rng(seed + episode))
+
+
 @dataclass(frozen=True)
 class EpisodeJob:
     ckpt: str
@@ -129,7 +135,7 @@ class RolloutWorker:
         env = self.env(job.task, cameras, job.render_size, job.shadows, job.max_steps)
         deployed = DeployedPolicy(policy, recipe, processor, job.task, temporal_ensemble=job.temporal_ensemble,
                                   amp=job.amp, channels_last=job.channels_last)  # fmt: skip
-        start = get_task(job.task).sample_objects(np.random.default_rng(job.seed + job.episode))
+        start = start_objects(job.task, job.seed, job.episode)
         td = env.reset(TensorDict({INIT_ENV_STATE_KEY: torch.as_tensor(start)}, []))
         tasks = list(recipe.data.tasks)
         true_task = tasks.index(job.task) if job.task in tasks else -1
