@@ -11,7 +11,9 @@ nearest of ``--samples`` draws: within about a millimetre at the default), besid
 which the prototype believed the twin and whether the episode succeeded. The table bins the episodes by that
 distance: a confusion concentrated in the nearest bin is the start-state overlap, one spread over every bin is
 the prototype's own. A policy without a prototype (unified ACT) has no beliefs; its table gives success by
-distance alone (a policy that cannot tell the twins apart fails where they meet).
+distance alone (a policy that cannot tell the twins apart fails where they meet). ``--also <twin>`` measures the
+distance to a task the policy never saw: a separate policy's success by distance is the control (a start near
+the other range may be hard for its own sake).
 """
 
 from __future__ import annotations
@@ -47,11 +49,11 @@ def twins(tasks: list[str]) -> dict[str, list[str]]:
     return {t: [u for u in tasks if u != t and get_task(u).objects == get_task(t).objects] for t in tasks}
 
 
-def analyse(report: dict, samples: int = 20000) -> dict[str, dict[str, list[dict]]]:
+def analyse(report: dict, samples: int = 20000, also: tuple[str, ...] = ()) -> dict[str, dict[str, list[dict]]]:
     """true task -> twin -> per episode: start distance to the twin (cm), twin belief share (None without a
     prototype), success, TE."""
     tasks = list(report["recipe"]["data"]["tasks"])  # the prototype's belief order, as in its confusion matrix
-    pairs = {t: u for t, u in twins(tasks).items() if u}
+    pairs = {t: u for t, u in twins(tasks + [a for a in also if a not in tasks]).items() if u and t in tasks}
     nearest = {u: twin_starts(u, samples) for us in pairs.values() for u in us}
     out: dict[str, dict[str, list[dict]]] = {}  # only the tasks with episodes in the report
     for ep in report["episodes"]:
@@ -67,7 +69,7 @@ def analyse(report: dict, samples: int = 20000) -> dict[str, dict[str, list[dict
                 "episode": ep["episode"],
                 "temporal_ensemble": ep["temporal_ensemble"],
                 "gap_cm": round(gap, 3),
-                "twin_share": beliefs[tasks.index(twin)] / sum(beliefs) if beliefs else None,
+                "twin_share": beliefs[tasks.index(twin)] / sum(beliefs) if beliefs and twin in tasks else None,
                 "success": ep["max_reward"] >= get_task(task).max_reward,
             })  # fmt: skip
     return out
@@ -108,6 +110,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("reports", nargs="+", type=Path, help="eval.json files of maeact eval")
     parser.add_argument("--samples", type=int, default=20000, help="draws of each twin's start sampler")
+    parser.add_argument("--also", default="", help="comma list of tasks the policy was not trained on to measure "
+                        "the distance to (a separate policy's twin: the control for a unified one)")  # fmt: skip
     parser.add_argument("--out", type=Path, help="write the per-episode results here (JSON)")
     args = parser.parse_args()
     results = {}
@@ -118,10 +122,11 @@ def main() -> None:
             raise SystemExit(f"error: cannot read {path} ({err}); pass an eval.json of maeact eval") from None
         if not {"recipe", "episodes"} <= set(report):
             raise SystemExit(f"error: {path} is not a maeact eval report (no recipe or episodes); pass its eval.json")
-        results[str(path)] = analyse(report, args.samples)
+        results[str(path)] = analyse(report, args.samples, tuple(t for t in args.also.split(",") if t))
     print(TABLE_HEAD)
     for name, result in results.items():
-        print("\n".join(table_rows(name, result)))
+        rows = table_rows(name, result)
+        print("\n".join(rows) if rows else f"| {name} | no task of the report has a twin (--also names one) |")
     if args.out:
         args.out.parent.mkdir(parents=True, exist_ok=True)
         args.out.write_text(json.dumps(results, indent=1) + "\n")

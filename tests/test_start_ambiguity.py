@@ -62,3 +62,12 @@ def test_a_policy_without_a_prototype_gets_success_by_distance_alone():
     (row,) = ambiguity.table_rows("u", result)
     assert row.endswith("| 1 | - | - | 1.00 |")
     assert np.isfinite(result["transfer_cube"]["transfer_cube_mirror"][0]["gap_cm"])
+
+
+def test_also_measures_a_separate_policys_distance_to_a_twin_it_never_saw():
+    report = {"recipe": {"data": {"tasks": ["transfer_cube_mirror"]}},
+              "episodes": [_episode("transfer_cube_mirror", 100000, 0, None, 4)]}  # fmt: skip
+    assert ambiguity.analyse(report, samples=1000) == {}  # alone, the task has no twin
+    (ep,) = ambiguity.analyse(report, samples=1000, also=("transfer_cube",))["transfer_cube_mirror"]["transfer_cube"]
+    x = start_objects("transfer_cube_mirror", 100000, 0)[0]
+    assert ep["twin_share"] is None and ep["gap_cm"] == pytest.approx(-100 * x, abs=1.0)
