@@ -27,14 +27,16 @@ import numpy as np
 
 from maeact.envs.tasks import get_task
 from maeact.evaluation.rollout import start_objects
+from maeact.processor import POSE_DIM
 
 BINS_CM = (0.0, 1.0, 2.0, 5.0, np.inf)
 """Bin edges of the start-state distance to the twin's nearest start (cm)."""
 
 
 def positions(env_state: np.ndarray) -> np.ndarray:
-    """The objects' xyz of an ``env_state`` (7 numbers an object), flattened: orientation is not sampled."""
-    return np.asarray(env_state, dtype=float).reshape(-1, 7)[:, :3].reshape(-1)
+    """The objects' xyz of an ``env_state`` (one pose, xyz + wxyz, an object), flattened: orientation is not
+    sampled."""
+    return np.asarray(env_state, dtype=float).reshape(-1, POSE_DIM)[:, :3].reshape(-1)
 
 
 def twin_starts(task: str, samples: int, seed: int = 0) -> np.ndarray:
