@@ -36,6 +36,7 @@ def quickstart(
     from maeact.data.collect import collect
     from maeact.envs.tasks import get_task
     from maeact.evaluation import evaluate, record_episode, report_markdown
+    from maeact.evaluation.rollout import episode_success
     from maeact.training import train
 
     out = Path(out)
@@ -64,8 +65,8 @@ def quickstart(
     print(f"results: {report['out']}/eval.json")
     showcase = get_task(recipe.data.tasks[0])  # the recorded task: the recipe's first
     episodes_run = [e for e in report["episodes"] if e["task"] == showcase.name]
-    chosen = next((e for e in episodes_run if e["max_reward"] >= showcase.max_reward), episodes_run[0])
-    what = "a successful" if chosen["max_reward"] >= showcase.max_reward else "the first (none succeeded)"
+    chosen = next((e for e in episodes_run if episode_success(e)), episodes_run[0])
+    what = "a successful" if episode_success(chosen) else "the first (none succeeded)"
     path = record_episode(run / "last.pt", chosen, out / "eval" / "rollouts.rrd", max_steps=max_steps)
     label = showcase.label or showcase.name
     print(f"[4/4] recorded {what} {label} episode (seed {chosen['seed'] + chosen['episode']}): {path}")

@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from maeact.envs.tasks import get_task
-from maeact.evaluation.rollout import start_objects
+from maeact.evaluation.rollout import episode_success, start_objects
 from maeact.processor import POSE_DIM
 
 BINS_CM = (0.0, 1.0, 2.0, 5.0, np.inf)
@@ -72,7 +72,7 @@ def analyse(report: dict, samples: int = 20000, also: tuple[str, ...] = ()) -> d
                 "temporal_ensemble": ep["temporal_ensemble"],
                 "gap_cm": round(gap, 3),
                 "twin_share": beliefs[tasks.index(twin)] / sum(beliefs) if beliefs and twin in tasks else None,
-                "success": ep["max_reward"] >= get_task(task).max_reward,
+                "success": episode_success(ep),
             })  # fmt: skip
     return out
 

@@ -238,3 +238,15 @@ def test_deployed_policy_under_bf16_acts_in_fp32(image_ckpt):
     action = fast.act(env_td, first=True)
     assert action.dtype == torch.float32 and fast.tap.last[ACTION_PRED].dtype == torch.float32
     assert torch.allclose(action, reference, atol=0.05 * (reference.abs().max().item() + 1))
+
+
+def test_episode_success_is_the_top_reward_stage_of_the_episodes_own_task():
+    """The one success rule for report readers: a stage counts only when it is its task's top one."""
+    from maeact.envs.tasks import get_task
+    from maeact.evaluation.rollout import episode_success, reached_goal
+
+    for task in ("insertion", "transfer_cube", "stack_cube"):
+        top = get_task(task).max_reward
+        assert episode_success({"task": task, "max_reward": top})
+        assert not episode_success({"task": task, "max_reward": top - 1})
+        assert reached_goal(task, top) and not reached_goal(task, 0)

@@ -61,11 +61,10 @@ def run_label(run: Path) -> str:
 
 def successes(report: dict, task: str, te: bool) -> tuple[int, int]:
     """(successful episodes, episodes) of one task and mode in an eval.json."""
-    from maeact.envs.tasks import get_task
+    from maeact.evaluation.rollout import episode_success
 
-    goal = get_task(task).max_reward
     eps = [e for e in report["episodes"] if e["task"] == task and e["temporal_ensemble"] == te]
-    return sum(e["max_reward"] >= goal for e in eps), len(eps)
+    return sum(episode_success(e) for e in eps), len(eps)
 
 
 def success_table(runs: Sequence[Path], reports: Sequence[dict]) -> str:

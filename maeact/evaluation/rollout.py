@@ -9,7 +9,7 @@ changes floating-point results with the batch size, and 400 steps of contact-ric
 from __future__ import annotations
 
 import hashlib
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -41,6 +41,17 @@ def start_objects(task: str, seed: int, episode: int) -> np.ndarray:
     """Episode ``episode`` of seed group ``seed``'s initial object poses (``env_state``): the one draw every
     evaluation rollout, and every diagnostic that needs an episode's start, makes."""
     return get_task(task).sample_objects(np.random.default_rng(seed + episode))
+
+
+def reached_goal(task: str, max_reward: int) -> bool:
+    """Success: the episode reached its task's top reward stage (the registry's ``max_reward``)."""
+    return max_reward >= get_task(task).max_reward
+
+
+def episode_success(episode: Mapping) -> bool:
+    """Success of one episode of an ``eval.json`` (its ``task`` and ``max_reward``): the rule of
+    :attr:`EpisodeResult.success`, for tools that read reports rather than run rollouts."""
+    return reached_goal(episode["task"], episode["max_reward"])
 
 
 @dataclass(frozen=True)
@@ -80,7 +91,7 @@ class EpisodeResult:
 
     @property
     def success(self) -> bool:
-        return self.max_reward >= get_task(self.task).max_reward
+        return reached_goal(self.task, self.max_reward)
 
 
 class RolloutWorker:
