@@ -69,6 +69,18 @@ def test_resume_skips_present_and_rewrites_corrupt(tiny_cube, tmp_path):
     np.testing.assert_array_equal(_arrays(bad)[1], _arrays(tiny_cube / "episode_1.hdf5")[1])
 
 
+def test_resume_reads_a_meta_written_before_attempts_recorded_their_goal(tiny_cube, tmp_path):
+    folder = tmp_path / "old"
+    folder.mkdir()
+    for p in list_episodes(tiny_cube):
+        (folder / p.name).write_bytes(p.read_bytes())
+    meta = json.loads((tiny_cube / "meta.json").read_text())
+    assert all(a.pop("goal") == TASKS["transfer_cube"].max_reward for a in meta["attempts"])
+    (folder / "meta.json").write_text(json.dumps(meta))
+    report = collect("transfer_cube", 2, folder, seed=0, **TINY)
+    assert (report.written, report.skipped) == (0, 2) and report.success_rate == 1.0
+
+
 def test_other_settings_in_folder_is_an_error(tiny_cube, tmp_path):
     folder = tmp_path / "mixed"
     folder.mkdir()

@@ -56,10 +56,16 @@ class Attempt:
     seed: int
     ee_max_reward: int
     replay_max_reward: int
+    goal: int
+    """The task's top reward stage: an attempt succeeds when the joint replay reaches it."""
 
     @property
     def success(self) -> bool:
-        return self.replay_max_reward >= 4
+        return self.replay_max_reward >= self.goal
+
+    @property
+    def ee_success(self) -> bool:
+        return self.ee_max_reward >= self.goal
 
 
 @dataclass
@@ -76,7 +82,7 @@ class CollectReport:
 
     def summary(self) -> str:
         ok = sum(a.success for a in self.attempts)
-        ee_ok = sum(a.ee_max_reward >= 4 for a in self.attempts)
+        ee_ok = sum(a.ee_success for a in self.attempts)
         return (
             f"scripted success {ok}/{len(self.attempts)} ({self.success_rate:.0%}; end-effector rollout "
             f"{ee_ok}/{len(self.attempts)}); {len(self.kept)} episodes in {self.out} "
@@ -102,7 +108,7 @@ def _demo(settings: CollectSettings) -> ScriptedDemo:
 def _screen(job: tuple[CollectSettings, int]) -> Attempt:
     settings, seed = job
     r = _demo(settings).run(seed, record=False)
-    return Attempt(seed, r.ee_max_reward, r.replay_max_reward)
+    return Attempt(seed, r.ee_max_reward, r.replay_max_reward, r.goal)
 
 
 def _record(job: tuple[CollectSettings, int, int, Path]) -> int:
@@ -155,7 +161,8 @@ def _load_meta(out: Path, settings: CollectSettings) -> list[Attempt]:
             f"{out} holds episodes collected with other settings ({meta.get('settings')}); "
             "use another --out folder or delete this one"
         )
-    return [Attempt(**a) for a in meta.get("attempts", [])]
+    goal = get_task(settings.task).max_reward  # folders written before attempts recorded their goal
+    return [Attempt(**{"goal": goal, **a}) for a in meta.get("attempts", [])]
 
 
 def _write_meta(out: Path, settings: CollectSettings, attempts: list[Attempt], kept: list[Attempt]) -> None:
@@ -167,7 +174,7 @@ def _write_meta(out: Path, settings: CollectSettings, attempts: list[Attempt], k
             "mujoco_version": mujoco.__version__,
             "scripted_success": {
                 "replay": sum(a.success for a in attempts),
-                "end_effector": sum(a.ee_max_reward >= 4 for a in attempts),
+                "end_effector": sum(a.ee_success for a in attempts),
                 "attempts": len(attempts),
             },
             "episodes": [{"index": i, **asdict(a), "success": a.success} for i, a in enumerate(kept)],

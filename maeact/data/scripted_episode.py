@@ -18,11 +18,13 @@ class ScriptedResult:
     ee_max_reward: int
     replay_max_reward: int
     episode: Episode | None
+    goal: int
+    """The task's top reward stage (the registry's ``max_reward``): success is reaching it."""
 
     @property
     def success(self) -> bool:
         """Judged by the joint replay, as the reference did (the EE env's own final reward is less reliable)."""
-        return self.replay_max_reward >= 4
+        return self.replay_max_reward >= self.goal
 
 
 def object_poses(task: TaskSpec, seed: int) -> np.ndarray:
@@ -99,4 +101,4 @@ class ScriptedDemo:
         traj, ee_max = joint_trajectory(self.ee, seed)
         sim = self.camera_sim if record else self.blind
         replay_max, episode = replay(sim, seed, traj, record=record)
-        return ScriptedResult(seed, ee_max, replay_max, episode)
+        return ScriptedResult(seed, ee_max, replay_max, episode, self.task.max_reward)
