@@ -268,8 +268,9 @@ def validate(recipe: RecipeConfig) -> None:
     for name in ("normalization", "qpos_normalization"):
         if getattr(recipe.data, name) == "per_task" and len(recipe.data.tasks) > 1 and not recipe.model.has_prototype:
             raise RecipeError(
-                f"data.{name}=per_task needs a task prototype to pick the statistics at inference (a policy "
-                "never reads the task label there): use model.queries expert|mixture or model.heads=task"
+                f"data.{name}=per_task needs a task prototype to pick the statistics at inference (a policy never "
+                "reads the task label there): use model.queries expert|mixture, model.heads=task or "
+                "model.prototype=true"
             )
     if not 0.0 < recipe.data.val_fraction < 1.0:
         raise RecipeError(f"data.val_fraction must be in (0, 1), got {recipe.data.val_fraction}")
@@ -283,7 +284,10 @@ def validate(recipe: RecipeConfig) -> None:
     except ValueError as e:
         raise RecipeError(str(e)) from None
     if recipe.model.num_tasks < 2 and recipe.model.has_prototype:
-        raise RecipeError("a task prototype (model.queries expert|mixture or model.heads task) needs >= 2 data.tasks")
+        raise RecipeError(
+            "a task prototype (model.queries expert|mixture, model.heads task or model.prototype true) needs >= 2 "
+            "data.tasks"
+        )
 
 
 LR_SCHEDULES = ("constant", "cosine")

@@ -49,6 +49,13 @@ def test_config_defaults_are_act_and_valid():
 )
 def test_has_prototype(queries, heads, expected):
     assert ModelConfig(queries=queries, heads=heads, num_tasks=2).has_prototype is expected
+    assert ModelConfig(queries=queries, heads=heads, num_tasks=2, prototype=True).has_prototype  # always asked
+
+
+def test_prototype_off_where_the_decoder_reads_the_task_is_a_clear_error():
+    assert not ModelConfig(prototype=False).has_prototype
+    with pytest.raises(ValueError, match=r"model.prototype=false, but model.queries=mixture / model.heads=shared"):
+        ModelConfig(queries="mixture", num_tasks=2, prototype=False)
 
 
 @pytest.mark.parametrize(

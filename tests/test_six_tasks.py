@@ -22,7 +22,7 @@ from maeact.processor import POSE_DIM, object_kinds
 from .conftest import TINY, TINY_MODEL
 
 SIX = list(TASKS)
-UNIFIED = ["mini/act_unified_six", "mini/mae_act_ukh_six", "mini/mae_act_u_six"]
+UNIFIED = ["mini/act_unified_six", "mini/mae_act_ukh_six", "mini/mae_act_u_six", "mini/act_unified_proto_six"]
 SEPARATE = [f"mini/act_separate_{t}_six" for t in SIX]
 
 
@@ -93,9 +93,11 @@ def test_six_task_recipes_are_the_study_scale_on_the_registry(name):
     assert (t.lr_schedule, t.ema, t.eval_every, t.steps, t.batch_size, t.lr) == ("cosine", 0.998, 500, 3000, 8, 1e-4)
     row = {"mini/act_unified_six": ("act_unified", "positional", "shared", False),
            "mini/mae_act_ukh_six": ("mae_act_ukh", "mixture", "task", True),
-           "mini/mae_act_u_six": ("mae_act_u", "mixture", "shared", False)}.get(name)  # fmt: skip
+           "mini/mae_act_u_six": ("mae_act_u", "mixture", "shared", False),
+           "mini/act_unified_proto_six": ("act_unified", "positional", "shared", False)}.get(name)  # fmt: skip
     expected = row or ("act_separate", "positional", "shared", False)
     assert (r.paper_row, m.queries, m.heads, r.loss.latent) == expected
+    assert m.has_prototype == (name != "mini/act_unified_six" and name in UNIFIED)
 
 
 def test_six_task_mae_act_banks_take_n_from_the_tasks():
@@ -138,6 +140,35 @@ def test_six_task_policy_forward_and_loss_on_a_synthetic_batch():
     with torch.no_grad():
         probs = policy(batch.clone())["task", "probs"]
     assert probs.shape == (b, n) and torch.allclose(probs.sum(-1), torch.ones(b))
+
+
+def test_task_classifier_row_trains_the_encoder_through_the_prototype_loss_alone():
+    """``model.prototype=true`` on ACT: psi and its CE exist, the CE moves the shared encoder, nothing reads psi."""
+    r = load_recipe("mini/act_unified_proto_six", TINY_MODEL)
+    n, b, chunk = len(SIX), 6, r.model.chunk_size
+    torch.manual_seed(0)
+    policy = build_policy(r.model)
+    loss = build_loss(r.loss, policy, num_tasks=n)
+    assert "prototype" in loss.terms and "latent" not in loss.terms
+    batch = TensorDict(
+        {
+            "observation": {"qpos": torch.randn(b, 14), "env_state": torch.randn(b, r.model.env_state_dim)},
+            "action": torch.randn(b, chunk, 14),
+            "action_is_pad": torch.zeros(b, chunk, dtype=torch.bool),
+            "task_id": torch.arange(b) % n,
+        },
+        batch_size=[b],
+    )
+    loss(batch)["loss_prototype"].backward()
+    grads = {name: p.grad for name, p in policy.named_parameters()}
+    assert any(g is not None and g.abs().sum() > 0 for name, g in grads.items() if "encoder" in name)
+    assert all(g is None or not g.any() for name, g in grads.items() if "query_embed" in name or "head" in name)
+    with torch.no_grad():  # the actions do not depend on psi: the same with the classifier's weights zeroed
+        policy.eval()
+        before = policy(batch.exclude("action", "action_is_pad", "task_id"))["action_pred"]
+        next(m for m in policy.modules() if type(m).__name__ == "TaskPrototype").classifier.weight.zero_()
+        after = policy(batch.exclude("action", "action_is_pad", "task_id"))["action_pred"]
+    torch.testing.assert_close(before, after)
 
 
 @pytest.fixture(scope="module")

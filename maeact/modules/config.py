@@ -83,6 +83,11 @@ class ModelConfig:
     selection: str = "prototype"
     """Which task drives expert selection and task heads in training: ``prototype`` (argmax psi, the paper's way)
     or ``teacher`` (the ``task_id`` label). Inference always uses the prototype."""
+    prototype: bool | None = None
+    """The task prototype psi: ``null`` = built exactly when something reads the task (expert queries or task
+    heads); ``true`` = built on an ACT as well, as an auxiliary task classifier nothing else reads: its
+    cross-entropy (Eq. 16) trains the shared encoder to carry the task, MAE-ACT's prototype loss without its
+    expert queries (an ablation that splits the two); ``false`` = never (an error where something reads it)."""
     backbone: BackboneConfig = field(default_factory=BackboneConfig)
     """Image backbone settings."""
 
@@ -90,9 +95,14 @@ class ModelConfig:
         self.validate()
 
     @property
-    def has_prototype(self) -> bool:
-        """The task prototype psi exists whenever something needs a task (Eq. 8)."""
+    def reads_task(self) -> bool:
+        """Something in the decoder is chosen by the task: expert queries (Eq. 10-13) or task heads (Eq. 14)."""
         return self.queries != "positional" or self.heads == "task"
+
+    @property
+    def has_prototype(self) -> bool:
+        """The task prototype psi exists whenever something needs a task (Eq. 8), or ``prototype`` asks for it."""
+        return self.reads_task or bool(self.prototype)
 
     def validate(self) -> None:
         """Raise a one-line ``ValueError`` naming the first invalid field and what it accepts."""
@@ -100,6 +110,11 @@ class ModelConfig:
         _one_of("queries", self.queries, QUERIES)
         _one_of("heads", self.heads, HEADS)
         _one_of("selection", self.selection, SELECTIONS)
+        if self.prototype is False and self.reads_task:
+            raise ValueError(
+                f"model.prototype=false, but model.queries={self.queries} / model.heads={self.heads} read the task "
+                "the prototype names: leave model.prototype unset (null) or use positional queries and a shared head"
+            )
         _one_of("backbone.name", self.backbone.name, BACKBONES)
         for name in (
             "hidden_dim",
