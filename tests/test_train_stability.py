@@ -6,6 +6,7 @@ import csv
 import itertools
 import json
 import math
+import shutil
 from pathlib import Path
 
 import pytest
@@ -20,6 +21,7 @@ from maeact.training.ema import EMAWeights
 from maeact.training.hooks import SaveCheckpoints
 from maeact.training.schedule import lr_factor
 from maeact.training.stepper import pcgrad
+from tests.scripts import load_script
 
 from .conftest import TINY_MAE_ACT
 
@@ -133,6 +135,21 @@ def test_selection_rollouts_keep_best_success_and_no_snapshot(tiny_dataset_root,
     assert not list(out.glob(".*snapshot*"))
     assert [s for s, _ in scalars(out, "eval/success_mean")] == [2, 4]
     assert [v for _, v in scalars(out, "eval/episodes_insertion")] == [2.0, 2.0]
+    for step, value in scalars(out, "eval/stage_1_insertion"):  # where episodes stop, kept beside success
+        report = json.loads((out / "eval" / f"step_{step}" / "eval.json").read_text())
+        assert value == pytest.approx(report["summary"]["insertion"]["te"]["stage_1"]["mean"])
+    # scripts/selection_curve.py reads the same curve from the run's reports and from a study's copy of its CSVs
+    curve = load_script("scripts/selection_curve.py").selection_curve
+    copy = tmp_path / "study" / "row" / "seed0"
+    shutil.copytree(out / "metrics" / "scalars", copy / "metrics")  # as scripts/study_row.sh copies a run
+    from_reports, from_copy = curve(out), curve(copy)
+    assert list(from_reports["steps"]) == [2, 4] and from_reports["tasks"] == ["insertion", "transfer_cube"]
+    flat = [(step, task, key, value) for step, row in from_reports["steps"].items() for task, cell in row.items()
+            if task != "mean" for key, value in cell.items()]  # fmt: skip
+    assert any(key == "stage" and value is not None for *_, key, value in flat)
+    for step, task, key, value in flat:
+        copied = from_copy["steps"][step][task][key]
+        assert copied == value if value is None else copied == pytest.approx(value)
     best = read_checkpoint(out / "best_success.pt")
     assert best["step"] == 4  # all-zero successes at this size: ties go to the later step
     assert read_checkpoint(out / "last.pt")["extra"]["best_success"] == 0.0

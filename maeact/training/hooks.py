@@ -22,7 +22,7 @@ import logging
 import math
 import os
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from contextlib import AbstractContextManager
 from dataclasses import dataclass
 from pathlib import Path
@@ -230,12 +230,26 @@ class Validate(_Hook):
         return {k: float(v) / self.batches for k, v in sums.items()}
 
 
+def stage_scalars(summary: Mapping[str, Mapping]) -> dict[str, float]:
+    """``eval/stage_<k>_<task>`` (share of episodes reaching reward stage k) and ``eval/task_accuracy_<task>``
+    (the prototype's share of right control steps, where it has one) of a report's per-task summaries: the
+    curve of where a policy's episodes stop (first contact, lift, ...) and of its task inference, kept in the
+    run's metrics beside success, so a study's results hold them once its run folder is gone."""
+    out: dict[str, float] = {}
+    for task, s in summary.items():
+        for key, value in s.items():
+            if key.startswith("stage_") or key == "task_accuracy":
+                out[f"eval/{key}_{task}"] = float(value["mean"])
+    return out
+
+
 class EvaluateRollouts(_Hook):
     """Selection rollouts every ``every`` steps and at the end: success per task on the selection seeds.
 
     The seeds are disjoint from the ones ``maeact eval`` reports (``maeact.evaluation.SELECTION_SEED_BASE``), so
     picking a checkpoint by these rollouts does not bias the reported figures. Logs ``eval/success_<task>``,
-    ``eval/episodes_<task>`` and ``eval/success_mean``; writes ``eval/step_<n>/eval.json``; keeps the checkpoint
+    ``eval/episodes_<task>``, ``eval/success_mean`` and the reward-stage shares and prototype accuracy per task
+    (:func:`stage_scalars`); writes ``eval/step_<n>/eval.json``; keeps the checkpoint
     with the highest mean success over tasks as ``best_success.pt`` (ties go to the later step: the longer
     trained of equally scored policies). The snapshot evaluated is a temporary file, removed afterwards. Runs on
     the main process, inside ``torch.random.fork_rng``, so the training run's random streams are untouched.
@@ -285,6 +299,7 @@ class EvaluateRollouts(_Hook):
             summary = {task: s["te"] for task, s in report["summary"].items()}
             metrics = {f"eval/success_{task}": s["success"]["mean"] for task, s in summary.items()}
             metrics |= {f"eval/episodes_{task}": float(s["episodes"]) for task, s in summary.items()}
+            metrics |= stage_scalars(summary)
             mean = sum(s["success"]["mean"] for s in summary.values()) / len(summary)
             metrics["eval/success_mean"] = mean
             log_scalars(self.loggers, metrics, self.state.step)

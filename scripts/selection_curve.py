@@ -1,0 +1,132 @@
+"""A run's selection curve as a table: per selection-rollout step, success, a reward stage's share and the
+prototype's accuracy per task.
+
+    .venv/bin/python scripts/selection_curve.py runs/six-tasks/<row>/seed1 [--tasks t1,t2] [--stage 1] [--out f.json]
+    .venv/bin/python scripts/selection_curve.py results/six-tasks/<row>/seed0   # a study's copy: no run folder needed
+
+The training-time rollouts (``train.eval_every``; temporal ensemble, the selection seeds) write their figures to
+the run's metrics (``eval/success_<task>``, ``eval/stage_<k>_<task>``, ``eval/task_accuracy_<task>``, one CSV
+each, ``maeact.training.hooks.stage_scalars``). A curve says where a policy's episodes stop as training goes on
+(first contact is stage 1): which step a skill appears at, and whether it is lost again. It reads a run folder
+(its rollout reports ``eval/step_<n>/eval.json``, else ``metrics/scalars/eval``) or a study's copy of one
+(``metrics/eval``). A copy of a run from before the stage scalars has success only; its cells say so.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import sys
+from pathlib import Path
+
+from maeact.envs.tasks import TASKS
+
+
+def eval_metrics(folder: Path) -> Path:
+    """The folder of a run's (or a study copy's) selection-rollout CSVs."""
+    for candidate in (folder / "metrics" / "scalars" / "eval", folder / "metrics" / "eval"):
+        if candidate.is_dir():
+            return candidate
+    raise SystemExit(f"{folder}: no selection-rollout metrics (metrics/scalars/eval or metrics/eval); was the run "
+                     "trained with train.eval_every > 0?")  # fmt: skip
+
+
+def read_curve(path: Path) -> dict[int, float]:
+    """step -> value of one scalar's CSV (``step,value`` rows); empty when the run did not log it."""
+    if not path.is_file():
+        return {}
+    with open(path) as f:
+        return {int(float(step)): float(value) for step, value in csv.reader(f)}
+
+
+def reports_curves(folder: Path, stage: int) -> tuple[dict[int, float], dict[str, dict[str, dict[int, float]]]]:
+    """The mean success and per-task curves from a run folder's ``eval/step_<n>/eval.json`` reports (every figure
+    of every rollout, runs from before the stage scalars too); empty when there are none."""
+    mean: dict[int, float] = {}
+    curves: dict[str, dict[str, dict[int, float]]] = {}
+    for path in (folder / "eval").glob("step_*/eval.json"):
+        step = int(path.parent.name.removeprefix("step_"))
+        summary = {t: s["te"] for t, s in json.loads(path.read_text())["summary"].items()}
+        mean[step] = sum(s["success"]["mean"] for s in summary.values()) / len(summary)
+        for task, s in summary.items():
+            c = curves.setdefault(task, {"success": {}, "stage": {}, "task_accuracy": {}})
+            c["success"][step] = s["success"]["mean"]
+            if f"stage_{stage}" in s:
+                c["stage"][step] = s[f"stage_{stage}"]["mean"]
+            if "task_accuracy" in s:
+                c["task_accuracy"][step] = s["task_accuracy"]["mean"]
+    return mean, curves
+
+
+def csv_curves(folder: Path, stage: int) -> tuple[dict[int, float], dict[str, dict[str, dict[int, float]]]]:
+    """The same curves from the run's (or a study copy's) metrics CSVs."""
+    metrics = eval_metrics(folder)
+    logged = [p.stem.removeprefix("success_") for p in metrics.glob("success_*.csv") if p.stem != "success_mean"]
+    curves = {
+        t: {
+            "success": read_curve(metrics / f"success_{t}.csv"),
+            "stage": read_curve(metrics / f"stage_{stage}_{t}.csv"),
+            "task_accuracy": read_curve(metrics / f"task_accuracy_{t}.csv"),
+        }
+        for t in logged
+    }
+    return read_curve(metrics / "success_mean.csv"), curves
+
+
+def selection_curve(folder: Path, stage: int = 1, tasks: list[str] | None = None) -> dict:
+    """``{"tasks": [...], "steps": {step: {"mean": s, task: {"success", "stage", "task_accuracy"}}}}``; a value
+    the run did not log is None. Read from the run's rollout reports where it has them, else from its metrics.
+    Tasks default to the run's, in the registry's order."""
+    mean, curves = reports_curves(folder, stage)
+    if not curves:
+        mean, curves = csv_curves(folder, stage)
+    logged = sorted(curves)
+    known = [t for t in TASKS if t in logged] + [t for t in logged if t not in TASKS]
+    tasks = tasks or known
+    missing = [t for t in tasks if t not in logged]
+    if missing:
+        raise SystemExit(f"{folder}: no selection rollouts of {', '.join(missing)} (the run has {', '.join(known)})")
+    steps = sorted(mean) or sorted(curves[tasks[0]]["success"])
+    table = {s: {"mean": mean.get(s)} | {t: {k: c.get(s) for k, c in curves[t].items()} for t in tasks} for s in steps}
+    return {"folder": str(folder), "stage": stage, "tasks": tasks, "steps": table}
+
+
+def _cell(values: dict) -> str:
+    def fmt(v: float | None) -> str:
+        return "-" if v is None else f"{v:.2f}"
+
+    text = f"{fmt(values['success'])} / {fmt(values['stage'])}"
+    return text + (f" ({fmt(values['task_accuracy'])})" if values["task_accuracy"] is not None else "")
+
+
+def markdown(curve: dict) -> str:
+    """The curve as a markdown table: one row a step, a cell a task (success / stage share (prototype))."""
+    tasks = curve["tasks"]
+    head = f"| step | mean success | {' | '.join(tasks)} |"
+    rows = [head, "| " + " | ".join(["---"] * (len(tasks) + 2)) + " |"]
+    for step, row in curve["steps"].items():
+        mean = "-" if row["mean"] is None else f"{row['mean']:.2f}"
+        rows.append(f"| {step} | {mean} | " + " | ".join(_cell(row[t]) for t in tasks) + " |")
+    note = (f"cells: success / share reaching stage {curve['stage']} (prototype accuracy, where it has one); "
+            "'-': not logged (runs from before the stage scalars)")  # fmt: skip
+    return "\n".join(rows) + "\n\n" + note
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("folder", type=Path, help="a run folder or a study's results/<study>/<row>/seed<k>")
+    parser.add_argument("--tasks", default=None, help="comma-separated subset, in that order (default: the run's)")
+    parser.add_argument("--stage", type=int, default=1, help="which reward stage's share to show (default 1)")
+    parser.add_argument("--out", type=Path, default=None, help="also write the curve as JSON")
+    args = parser.parse_args(argv)
+    curve = selection_curve(args.folder, args.stage, args.tasks.split(",") if args.tasks else None)
+    print(markdown(curve))
+    if args.out is not None:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        args.out.write_text(json.dumps(curve, indent=1) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
