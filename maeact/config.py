@@ -123,7 +123,8 @@ class TrainConfig:
     channels_last: bool | str = "auto"
     """channels_last memory format for the image backbone: true, false or ``auto`` (on for image policies)."""
     num_threads: int | None = None
-    """torch CPU threads (null: torch's default)."""
+    """torch CPU threads (null: torch's default); also the selection rollouts' worker processes (one thread each;
+    null: one, on the main process)."""
 
 
 @dataclass

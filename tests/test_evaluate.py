@@ -130,8 +130,9 @@ def test_trainer_evaluates_rollouts_every_n_steps(tiny_dataset_root, tmp_path):
                                 "data.tasks=[transfer_cube,insertion]", "model.observation=state",
                                 "model.queries=mixture", "model.heads=task", *TINY_MODEL, "train.steps=4",
                                 "train.eval_every=2", "train.eval_episodes=1", "train.eval_max_steps=6",
-                                "train.val_every=2", "train.device=cpu", f"out={tmp_path / 'run'}"])  # fmt: skip
-    run = train(recipe, progress=False)
+                                "train.val_every=2", "train.device=cpu", "train.num_threads=2",
+                                f"out={tmp_path / 'run'}"])  # fmt: skip
+    run = train(recipe, progress=False)  # two threads: the selection rollouts go to two worker processes
     for step in (2, 4):
         report = json.loads((run / "eval" / f"step_{step}" / "eval.json").read_text())
         assert set(report["summary"]) == {"transfer_cube", "insertion"}

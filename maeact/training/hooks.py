@@ -251,8 +251,10 @@ class EvaluateRollouts(_Hook):
     ``eval/episodes_<task>``, ``eval/success_mean`` and the reward-stage shares and prototype accuracy per task
     (:func:`stage_scalars`); writes ``eval/step_<n>/eval.json``; keeps the checkpoint
     with the highest mean success over tasks as ``best_success.pt`` (ties go to the later step: the longer
-    trained of equally scored policies). The snapshot evaluated is a temporary file, removed afterwards. Runs on
-    the main process, inside ``torch.random.fork_rng``, so the training run's random streams are untouched.
+    trained of equally scored policies). The snapshot evaluated is a temporary file, removed afterwards. Runs
+    from the main process, inside ``torch.random.fork_rng``, so the training run's random streams are untouched;
+    with ``workers`` > 1 its episodes go to that many one-thread processes (the same episodes for any number:
+    training waits for the rollouts, so the cores it trains on can run them).
     """
 
     stage = "post_steps"
@@ -267,6 +269,7 @@ class EvaluateRollouts(_Hook):
         episodes: int,
         max_steps: int | None,
         loggers: Sequence[Logger],
+        workers: int = 1,
     ) -> None:
         self.state = state
         self.every = every
@@ -275,6 +278,7 @@ class EvaluateRollouts(_Hook):
         self.episodes = episodes
         self.max_steps = max_steps
         self.loggers = list(loggers)
+        self.workers = workers
 
     def __call__(self) -> None:
         if self.every <= 0 or not self.state.due(self.every):
@@ -293,6 +297,7 @@ class EvaluateRollouts(_Hook):
                     seed_base=SELECTION_SEED_BASE,
                     temporal_ensemble="on",
                     max_steps=self.max_steps,
+                    workers=self.workers,
                     out=folder,
                     progress=False,
                 )

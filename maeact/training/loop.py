@@ -267,6 +267,7 @@ def assemble(recipe: RecipeConfig, *, dist: DistContext | None = None, progress:
             episodes=cfg.eval_episodes,
             max_steps=cfg.eval_max_steps,
             loggers=loggers,
+            workers=cfg.num_threads or 1,  # the cores the run trains on, one rollout worker each
         ).register(trainer)
     SaveCheckpoints(state, cfg.ckpt_every, writer).register(trainer)
 
