@@ -11,6 +11,7 @@ from pathlib import Path
 import matplotlib.image
 import pytest
 
+from maeact.config import load_recipe
 from viz import paper
 from viz import results as viz
 
@@ -65,8 +66,11 @@ def test_row_key_matches_every_recipe():
     ]
     for name in stems:
         stem = name.rsplit("/", 1)[-1].removesuffix("_six")  # the six-task recipes are their row on six tasks
-        assert viz.row_key(name) is not None, name
-        assert viz.row_key(name) == stem or viz.row_key(name) == "act_separate", name
+        key = viz.row_key(name)
+        assert key is not None, name
+        # a hypothesis variant (act_unified_proto_six) is its row plus a suffix and declares that row
+        variant = stem.startswith(f"{key}_") and load_recipe(name).paper_row == key
+        assert key == stem or key == "act_separate" or variant, name
 
 
 def test_every_recipe_declares_its_paper_row():
