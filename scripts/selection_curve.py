@@ -15,29 +15,28 @@ each, ``maeact.training.hooks.stage_scalars``). A curve says where a policy's ep
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import sys
 from pathlib import Path
 
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # viz/ (run as a script from anywhere)
+
 from maeact.envs.tasks import TASKS
+from viz.fastpath import read_curve, scalars
 
 
 def eval_metrics(folder: Path) -> Path:
     """The folder of a run's (or a study copy's) selection-rollout CSVs."""
-    for candidate in (folder / "metrics" / "scalars" / "eval", folder / "metrics" / "eval"):
-        if candidate.is_dir():
-            return candidate
-    raise SystemExit(f"{folder}: no selection-rollout metrics (metrics/scalars/eval or metrics/eval); was the run "
-                     "trained with train.eval_every > 0?")  # fmt: skip
+    metrics = scalars(folder) / "eval"
+    if not metrics.is_dir():
+        raise SystemExit(f"{folder}: no selection-rollout metrics (metrics/scalars/eval or metrics/eval); was the "
+                         "run trained with train.eval_every > 0?")  # fmt: skip
+    return metrics
 
 
-def read_curve(path: Path) -> dict[int, float]:
-    """step -> value of one scalar's CSV (``step,value`` rows); empty when the run did not log it."""
-    if not path.is_file():
-        return {}
-    with open(path) as f:
-        return {int(float(step)): float(value) for step, value in csv.reader(f)}
+def curve_of(path: Path) -> dict[int, float]:
+    """step -> value of one scalar's CSV; empty when the run did not log it."""
+    return dict(read_curve(path))
 
 
 def reports_curves(folder: Path, stage: int) -> tuple[dict[int, float], dict[str, dict[str, dict[int, float]]]]:
@@ -65,13 +64,13 @@ def csv_curves(folder: Path, stage: int) -> tuple[dict[int, float], dict[str, di
     logged = [p.stem.removeprefix("success_") for p in metrics.glob("success_*.csv") if p.stem != "success_mean"]
     curves = {
         t: {
-            "success": read_curve(metrics / f"success_{t}.csv"),
-            "stage": read_curve(metrics / f"stage_{stage}_{t}.csv"),
-            "task_accuracy": read_curve(metrics / f"task_accuracy_{t}.csv"),
+            "success": curve_of(metrics / f"success_{t}.csv"),
+            "stage": curve_of(metrics / f"stage_{stage}_{t}.csv"),
+            "task_accuracy": curve_of(metrics / f"task_accuracy_{t}.csv"),
         }
         for t in logged
     }
-    return read_curve(metrics / "success_mean.csv"), curves
+    return curve_of(metrics / "success_mean.csv"), curves
 
 
 def selection_curve(folder: Path, stage: int = 1, tasks: list[str] | None = None) -> dict:
