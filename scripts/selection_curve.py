@@ -22,7 +22,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # viz/ (run as a script from anywhere)
 
 from maeact.envs.tasks import TASKS
-from viz.fastpath import read_curve, scalars
+from viz.metrics import read_curve, scalars
 
 
 def eval_metrics(folder: Path) -> Path:

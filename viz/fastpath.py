@@ -13,7 +13,6 @@ and ``fastpath.md`` (success per task with its Wilson 95% interval, and whether 
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import math
 from collections.abc import Sequence
@@ -21,6 +20,11 @@ from pathlib import Path
 
 import yaml
 from matplotlib.figure import Figure
+
+try:  # imported as the package viz (tests, scripts/) or run as a script (viz/ on sys.path)
+    from viz.metrics import read_curve, scalars
+except ImportError:  # pragma: no cover - the script case
+    from metrics import read_curve, scalars  # type: ignore[no-redef]
 
 CURVES = (("train/total_loss", "training loss"), ("val/total_loss", "validation loss"))
 Z95 = 1.959964
@@ -34,18 +38,6 @@ def wilson(successes: int, n: int, z: float = Z95) -> tuple[float, float]:
     centre = (p + z * z / (2 * n)) / (1 + z * z / n)
     half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
     return max(0.0, centre - half), min(1.0, centre + half)
-
-
-def read_curve(path: Path) -> list[tuple[int, float]]:
-    if not path.is_file():
-        return []
-    with open(path) as f:
-        return [(int(float(step)), float(value)) for step, value in csv.reader(f)]
-
-
-def scalars(run: Path) -> Path:
-    """The run's CSV metrics folder (a run folder's ``metrics/scalars`` or a results copy's ``metrics``)."""
-    return run / "metrics" / "scalars" if (run / "metrics" / "scalars").is_dir() else run / "metrics"
 
 
 def report_path(run: Path) -> Path:

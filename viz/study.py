@@ -20,7 +20,6 @@ no results yet (a plan still running) is listed as pending instead of being an e
 from __future__ import annotations
 
 import argparse
-import csv
 import itertools
 import json
 import math
@@ -35,9 +34,11 @@ from maeact.envs.tasks import TASKS
 
 try:  # imported as the package viz (tests) or run as a script (viz/ on sys.path)
     from viz.bootstrap import difference
+    from viz.metrics import read_curve
     from viz.task_style import registry_order, task_label
 except ImportError:  # pragma: no cover - the script case
     from bootstrap import difference  # type: ignore[no-redef]
+    from metrics import read_curve  # type: ignore[no-redef]
     from task_style import registry_order, task_label  # type: ignore[no-redef]
 
 MODES = {"te": "w/ TE", "no_te": "w/o TE"}
@@ -85,11 +86,6 @@ def _row_and_task(name: str, report: dict) -> tuple[str, list[str]]:
     return name, evaluated
 
 
-def _curve(path: Path) -> list[tuple[int, float]]:
-    with open(path) as f:
-        return [(int(float(s)), float(v)) for s, v in csv.reader(f)]
-
-
 def load_study(folder: Path) -> dict[str, Row]:
     """Every ``<row>/seed<k>/eval.json`` (the selected checkpoint), and every ``<row>/seed<k>/last/eval.json``
     (the run's last.pt, `scripts/study_row.sh` with ALSO_LAST=1) as the row ``<row>@last`` (no curves: they
@@ -106,9 +102,9 @@ def load_study(folder: Path) -> dict[str, Row]:
         curves, episodes = {}, {}
         for task in own:
             path = run_dir / "metrics" / "eval" / f"success_{task}.csv"
-            curves[task] = _curve(path) if path.is_file() and not last else []
+            curves[task] = read_curve(path) if not last else []
             counts = run_dir / "metrics" / "eval" / f"episodes_{task}.csv"
-            episodes[task] = dict(_curve(counts)) if counts.is_file() and not last else {}
+            episodes[task] = dict(read_curve(counts)) if not last else {}
         summary = {t: report["summary"][t] for t in own}
         final = ((report.get("recipe") or {}).get("train") or {}).get("steps")
         run = Run(seed, summary, curves, report.get("checkpoint_step"), report.get("confusion"), final, episodes)
