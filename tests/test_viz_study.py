@@ -9,7 +9,7 @@ import matplotlib.image
 import pytest
 
 from viz import study
-from viz.bootstrap import difference
+from viz.bootstrap import difference, mean_difference
 
 
 def _mode(success: float, episodes: int = 100) -> dict:
@@ -152,6 +152,34 @@ def test_bootstrap_difference_covers_both_levels_of_uncertainty():
     assert abs(clear.estimate - 0.5) < 1e-9 and clear.low > 0.35 and clear.p_b_better == 1.0
     tie = difference(([1.0], [100]), ([1.0, 1.0], [100, 100]))
     assert (tie.low, tie.high, tie.p_b_better, tie.p_b_worse) == (0.0, 0.0, 0.0, 0.0)
+
+
+def test_mean_over_tasks_keeps_what_one_multi_task_seed_does_across_its_tasks():
+    # Two seeds of one multi-task policy that swap which task they keep (0.9 / 0.1, then 0.1 / 0.9): every seed's
+    # mean over the tasks is 0.5, so resampled jointly the runs' means never move from 0.5 but by episodes.
+    swap = ([([0.9, 0.1], [10000] * 2), ([0.1, 0.9], [10000] * 2)], True)
+    flat = ([([0.5, 0.5], [10000] * 2), ([0.5, 0.5], [10000] * 2)], True)
+    joint = mean_difference(flat, swap)
+    assert abs(joint.estimate) < 1e-9 and joint.high - joint.low < 0.03
+    # The same rates read as independent runs per task (a merged separate row) spread over seeds.
+    apart = mean_difference(flat, (swap[0], False))
+    assert apart.low < -0.15 and apart.high > 0.15 and mean_difference(flat, swap) == joint
+    with pytest.raises(ValueError, match="same runs for every task"):
+        mean_difference(flat, ([([0.5], [100]), ([0.5, 0.5], [100, 100])], True))
+    with pytest.raises(ValueError, match="different task counts"):
+        mean_difference(flat, ([([0.5], [100])], True))
+
+
+def test_study_compare_adds_the_mean_over_tasks_of_a_multi_task_row(tmp_path):
+    for seed, (ins, cube) in enumerate([(0.6, 0.2), (0.2, 0.6)]):  # each seed keeps one task
+        _run(tmp_path, "mae_act_ukh_d256", seed, {"insertion": ins, "transfer_cube": cube}, {})
+        _run(tmp_path, "act_separate_insertion_d256", seed, {"insertion": 0.5}, {})
+        _run(tmp_path, "act_separate_transfer_cube_d256", seed, {"transfer_cube": 0.9}, {})
+    rows = study.load_study(tmp_path)
+    text = study.comparison_table(rows, [("act_separate_d256", "mae_act_ukh_d256")], ["insertion", "transfer_cube"])
+    te = next(x for x in text.splitlines() if "mean over the 2 tasks" in x and "w/ TE" in x)
+    assert "| 0.70 | 0.40 | -0.30 |" in te and te.endswith("| 0.000 / 1.000 |")
+    assert sum("mean over the 2 tasks" in x for x in text.splitlines()) == 2  # w/ and w/o TE
 
 
 def test_study_compare_tabulates_row_differences_names_unknown_rows_and_lists_pending_ones(tmp_path):

@@ -51,3 +51,37 @@ def difference(
     low, high = np.percentile(delta, [2.5, 97.5])
     estimate = float(np.mean(b[0]) - np.mean(a[0]))
     return Difference(estimate, float(low), float(high), float(np.mean(delta > 0)), float(np.mean(delta < 0)))
+
+
+Tasks = list[tuple[list[float], list[int]]]
+"""A row's (per-run success rates, per-run episode counts) for each task."""
+
+
+def task_mean_draws(tasks: Tasks, joint: bool, draws: int, rng: np.random.Generator) -> np.ndarray:
+    """``draws`` bootstrap means over tasks of a row. ``joint``: the same training runs serve every task (one
+    multi-task policy per seed), so a draw picks the runs once for all tasks and keeps what a seed does across
+    them (one seed keeping a task that another loses); otherwise (a merged separate row) each task's runs are
+    resampled on their own."""
+    if not joint:
+        return np.mean([row_draws(rates, episodes, draws, rng) for rates, episodes in tasks], axis=0)
+    runs = {len(rates) for rates, _ in tasks}
+    if len(runs) != 1:
+        raise ValueError(f"a joint row needs the same runs for every task, got {sorted(runs)} runs")
+    pick = rng.integers(0, runs.pop(), size=(draws, len(tasks[0][0])))
+    total = np.zeros(draws)
+    for rates, episodes in tasks:
+        p, n = np.asarray(rates, dtype=np.float64), np.asarray(episodes, dtype=np.int64)
+        total += (rng.binomial(n[pick], p[pick]) / n[pick]).mean(axis=1)
+    return total / len(tasks)
+
+
+def mean_difference(a: tuple[Tasks, bool], b: tuple[Tasks, bool], draws: int = DRAWS, seed: int = 0) -> Difference:
+    """``b - a`` of two rows' success averaged over the same tasks, each row given as (tasks, joint) as for
+    :func:`task_mean_draws`; deterministic in ``seed``."""
+    if len(a[0]) != len(b[0]):
+        raise ValueError(f"rows over different task counts: {len(a[0])} and {len(b[0])}")
+    rng = np.random.default_rng(seed)
+    delta = task_mean_draws(*b, draws, rng) - task_mean_draws(*a, draws, rng)
+    low, high = np.percentile(delta, [2.5, 97.5])
+    estimate = float(np.mean([np.mean(r) for r, _ in b[0]]) - np.mean([np.mean(r) for r, _ in a[0]]))
+    return Difference(estimate, float(low), float(high), float(np.mean(delta > 0)), float(np.mean(delta < 0)))

@@ -33,11 +33,11 @@ from matplotlib.figure import Figure
 from maeact.envs.tasks import TASKS
 
 try:  # imported as the package viz (tests) or run as a script (viz/ on sys.path)
-    from viz.bootstrap import difference
+    from viz.bootstrap import difference, mean_difference
     from viz.metrics import read_curve
     from viz.task_style import registry_order, task_label
 except ImportError:  # pragma: no cover - the script case
-    from bootstrap import difference  # type: ignore[no-redef]
+    from bootstrap import difference, mean_difference  # type: ignore[no-redef]
     from metrics import read_curve  # type: ignore[no-redef]
     from task_style import registry_order, task_label  # type: ignore[no-redef]
 
@@ -273,11 +273,34 @@ def comparison_table(rows: dict[str, Row], pairs: list[tuple[str, str]], tasks: 
                     continue
                 d = difference(*sides)
                 means = [f"{statistics.fmean(r):.2f} ({_seeds(len(r))})" for r, _ in sides]
-                lines.append(
-                    f"| {a} | {b} | {task_label(t)} | {MODES[m]} | {means[0]} | {means[1]} | {d.estimate:+.2f} "
-                    f"| [{d.low:+.2f}, {d.high:+.2f}] | {d.p_b_better:.3f} / {d.p_b_worse:.3f} |"
-                )
+                lines.append(_difference_line(a, b, task_label(t), MODES[m], means, d))
+        for m in MODES:
+            sides = [_task_mean_side(rows[name], tasks, m) for name in (a, b)]
+            if sides[0] is None or sides[1] is None:
+                continue
+            d = mean_difference(*sides)
+            means = [f"{statistics.fmean(statistics.fmean(r) for r, _ in side[0]):.2f}" for side in sides]
+            lines.append(_difference_line(a, b, f"**mean over the {len(tasks)} tasks**", MODES[m], means, d))
     return "\n".join(lines)
+
+
+def _difference_line(a: str, b: str, task: str, mode: str, means: list[str], d) -> str:
+    return (
+        f"| {a} | {b} | {task} | {mode} | {means[0]} | {means[1]} | {d.estimate:+.2f} "
+        f"| [{d.low:+.2f}, {d.high:+.2f}] | {d.p_b_better:.3f} / {d.p_b_worse:.3f} |"
+    )
+
+
+def _task_mean_side(row: Row, tasks: list[str], mode: str) -> tuple[list[tuple[list[float], list[int]]], bool] | None:
+    """A row's per-task (rates, episode counts) for the mean over ``tasks`` and whether its runs are joint (the
+    same multi-task runs for every task); None unless the row has the mode for every one of 2+ tasks."""
+    if len(tasks) < 2 or any(not row.runs.get(t) for t in tasks):
+        return None
+    per_task = [_rates_and_episodes(row.runs[t], t, mode) for t in tasks]
+    if any(len(rates) != len(row.runs[t]) for (rates, _), t in zip(per_task, tasks, strict=True)):
+        return None  # some run lacks the mode: the mean would mix different runs per task
+    joint = all([id(r) for r in row.runs[t]] == [id(r) for r in row.runs[tasks[0]]] for t in tasks)
+    return per_task, joint
 
 
 def curve_swing(curve: list[tuple[int, float]], episodes: dict[int, float]) -> tuple[float, float, float]:
