@@ -33,11 +33,11 @@ from matplotlib.figure import Figure
 from maeact.envs.tasks import TASKS
 
 try:  # imported as the package viz (tests) or run as a script (viz/ on sys.path)
-    from viz.bootstrap import difference, mean_difference
+    from viz.bootstrap import Difference, Tasks, difference, mean_difference
     from viz.metrics import read_curve
     from viz.task_style import registry_order, task_label
 except ImportError:  # pragma: no cover - the script case
-    from bootstrap import difference, mean_difference  # type: ignore[no-redef]
+    from bootstrap import Difference, Tasks, difference, mean_difference  # type: ignore[no-redef]
     from metrics import read_curve  # type: ignore[no-redef]
     from task_style import registry_order, task_label  # type: ignore[no-redef]
 
@@ -284,14 +284,14 @@ def comparison_table(rows: dict[str, Row], pairs: list[tuple[str, str]], tasks: 
     return "\n".join(lines)
 
 
-def _difference_line(a: str, b: str, task: str, mode: str, means: list[str], d) -> str:
+def _difference_line(a: str, b: str, task: str, mode: str, means: list[str], d: Difference) -> str:
     return (
         f"| {a} | {b} | {task} | {mode} | {means[0]} | {means[1]} | {d.estimate:+.2f} "
         f"| [{d.low:+.2f}, {d.high:+.2f}] | {d.p_b_better:.3f} / {d.p_b_worse:.3f} |"
     )
 
 
-def _task_mean_side(row: Row, tasks: list[str], mode: str) -> tuple[list[tuple[list[float], list[int]]], bool] | None:
+def _task_mean_side(row: Row, tasks: list[str], mode: str) -> tuple[Tasks, bool] | None:
     """A row's per-task (rates, episode counts) for the mean over ``tasks`` and whether its runs are joint (the
     same multi-task runs for every task); None unless the row has the mode for every one of 2+ tasks."""
     if len(tasks) < 2 or any(not row.runs.get(t) for t in tasks):
