@@ -33,13 +33,22 @@ class Difference:
     p_b_worse: float
 
 
-def row_draws(rates: list[float], episodes: list[int], draws: int, rng: np.random.Generator) -> np.ndarray:
-    """``draws`` bootstrap means of a row: its runs (rate, episode count) resampled, then their episodes."""
+def row_draws(
+    rates: list[float], episodes: list[int], draws: int, rng: np.random.Generator, pick: np.ndarray | None = None
+) -> np.ndarray:
+    """``draws`` bootstrap means of a row: its runs (rate, episode count) resampled, then their episodes.
+    ``pick`` (draws x runs indices) gives the resampled runs instead, to share one draw of runs between tasks."""
     if not rates or len(rates) != len(episodes):
         raise ValueError(f"a row needs one episode count per run: {len(rates)} rates, {len(episodes)} counts")
     p, n = np.asarray(rates, dtype=np.float64), np.asarray(episodes, dtype=np.int64)
-    pick = rng.integers(0, len(p), size=(draws, len(p)))
+    if pick is None:
+        pick = rng.integers(0, len(p), size=(draws, len(p)))
     return (rng.binomial(n[pick], p[pick]) / n[pick]).mean(axis=1)
+
+
+def _summary(delta: np.ndarray, estimate: float) -> Difference:
+    low, high = np.percentile(delta, [2.5, 97.5])
+    return Difference(estimate, float(low), float(high), float(np.mean(delta > 0)), float(np.mean(delta < 0)))
 
 
 def difference(
@@ -48,9 +57,7 @@ def difference(
     """``b - a`` for rows given as (per-run success rates, per-run episode counts); deterministic in ``seed``."""
     rng = np.random.default_rng(seed)
     delta = row_draws(*b, draws, rng) - row_draws(*a, draws, rng)
-    low, high = np.percentile(delta, [2.5, 97.5])
-    estimate = float(np.mean(b[0]) - np.mean(a[0]))
-    return Difference(estimate, float(low), float(high), float(np.mean(delta > 0)), float(np.mean(delta < 0)))
+    return _summary(delta, float(np.mean(b[0]) - np.mean(a[0])))
 
 
 Tasks = list[tuple[list[float], list[int]]]
@@ -67,12 +74,9 @@ def task_mean_draws(tasks: Tasks, joint: bool, draws: int, rng: np.random.Genera
     runs = {len(rates) for rates, _ in tasks}
     if len(runs) != 1:
         raise ValueError(f"a joint row needs the same runs for every task, got {sorted(runs)} runs")
-    pick = rng.integers(0, runs.pop(), size=(draws, len(tasks[0][0])))
-    total = np.zeros(draws)
-    for rates, episodes in tasks:
-        p, n = np.asarray(rates, dtype=np.float64), np.asarray(episodes, dtype=np.int64)
-        total += (rng.binomial(n[pick], p[pick]) / n[pick]).mean(axis=1)
-    return total / len(tasks)
+    count = runs.pop()
+    pick = rng.integers(0, count, size=(draws, count))
+    return np.mean([row_draws(rates, episodes, draws, rng, pick) for rates, episodes in tasks], axis=0)
 
 
 def mean_difference(a: tuple[Tasks, bool], b: tuple[Tasks, bool], draws: int = DRAWS, seed: int = 0) -> Difference:
@@ -82,6 +86,4 @@ def mean_difference(a: tuple[Tasks, bool], b: tuple[Tasks, bool], draws: int = D
         raise ValueError(f"rows over different task counts: {len(a[0])} and {len(b[0])}")
     rng = np.random.default_rng(seed)
     delta = task_mean_draws(*b, draws, rng) - task_mean_draws(*a, draws, rng)
-    low, high = np.percentile(delta, [2.5, 97.5])
-    estimate = float(np.mean([np.mean(r) for r, _ in b[0]]) - np.mean([np.mean(r) for r, _ in a[0]]))
-    return Difference(estimate, float(low), float(high), float(np.mean(delta > 0)), float(np.mean(delta < 0)))
+    return _summary(delta, float(np.mean([np.mean(r) for r, _ in b[0]]) - np.mean([np.mean(r) for r, _ in a[0]])))

@@ -12,7 +12,7 @@ def read_curve(path: Path) -> list[tuple[int, float]]:
     if not path.is_file():
         return []
     with open(path) as f:
-        return [(int(float(step)), float(value)) for step, value in csv.reader(f) if step]
+        return [(int(float(step)), float(value)) for step, value in csv.reader(f)]
 
 
 def scalars(run: Path) -> Path:
