@@ -15,7 +15,7 @@ from tensordict.nn import TensorDictModuleBase
 from maeact.config import RecipeConfig
 from maeact.fastpath import images_channels_last
 from maeact.keys import ACTION, ACTION_PRED, TASK_PROBS
-from maeact.modules.executors import ChunkExecutor, TemporalEnsemble
+from maeact.modules.executors import ACT_ENSEMBLE_K, ChunkExecutor, TemporalEnsemble
 from maeact.processor import PolicyProcessor
 
 
@@ -55,6 +55,8 @@ class DeployedPolicy:
         policy, recipe, processor: from `maeact.checkpoint.load_policy`.
         env_task: the task of the env it runs in (sets where its objects go in the state vector only).
         temporal_ensemble: ACT's temporal ensemble (query every step) instead of chunk-by-chunk execution.
+        ensemble_k: the ensemble's weight exp(-k i) of its i-th oldest prediction (ACT's 0.01; negative
+            favours the newest).
         amp: bf16 autocast around the network (outputs stay fp32).
         channels_last: feed images channels-last (give a policy already converted with
             ``policy.to(memory_format=torch.channels_last)``; `maeact.evaluation` does).
@@ -68,6 +70,7 @@ class DeployedPolicy:
         env_task: str,
         *,
         temporal_ensemble: bool,
+        ensemble_k: float = ACT_ENSEMBLE_K,
         amp: bool = False,
         channels_last: bool = False,
     ):
@@ -75,7 +78,7 @@ class DeployedPolicy:
         self.policy = policy
         self.tap = PolicyTap(policy, amp=amp)
         self.channels_last = channels_last
-        self.executor = TemporalEnsemble(self.tap) if temporal_ensemble else ChunkExecutor(self.tap)
+        self.executor = TemporalEnsemble(self.tap, k=ensemble_k) if temporal_ensemble else ChunkExecutor(self.tap)
         self.env_task = env_task
         self.device = next(policy.parameters()).device
         self.belief = 0

@@ -95,6 +95,22 @@ def test_eval_without_a_prototype_has_no_confusion_matrix(tiny_dataset_root, tmp
     assert "Prototype confusion" not in (tmp_path / "eval" / "table.md").read_text()
 
 
+def test_eval_temporal_ensemble_weight_is_a_protocol_option(untrained_ckpt, tmp_path):
+    """``ensemble_k`` changes the TE episodes only, is recorded in the protocol and named under the table; ACT's
+    default leaves the table as it was."""
+    kwargs = {"tasks": ["transfer_cube"], "episodes": 2, "seeds": 1, "max_steps": 12, "progress": False}
+    act = evaluate(untrained_ckpt, out=tmp_path / "act", **kwargs)
+    newest = evaluate(untrained_ckpt, ensemble_k=-0.5, out=tmp_path / "newest", **kwargs)
+    assert act["protocol"]["temporal_ensemble_k"] == 0.01 and newest["protocol"]["temporal_ensemble_k"] == -0.5
+
+    def digests(report, te):
+        return [e["digest"] for e in report["episodes"] if e["temporal_ensemble"] == te]
+
+    assert digests(act, False) == digests(newest, False) and digests(act, True) != digests(newest, True)
+    assert "k = -0.5 (ACT's 0.01)" in (tmp_path / "newest" / "table.md").read_text()
+    assert "k = " not in (tmp_path / "act" / "table.md").read_text()
+
+
 def test_eval_records_rollouts(untrained_ckpt, tmp_path):
     report = evaluate(untrained_ckpt, tasks=["insertion"], episodes=1, seeds=1, max_steps=8, record=1,
                       temporal_ensemble="on", out=tmp_path, progress=False)  # fmt: skip
@@ -121,6 +137,8 @@ def test_eval_errors(untrained_ckpt, tmp_path):
         evaluate(untrained_ckpt, tasks=["stack"], progress=False)
     with pytest.raises(ValueError, match="on\\|off\\|both"):
         evaluate(untrained_ckpt, temporal_ensemble="sometimes", progress=False)
+    with pytest.raises(ValueError, match="--te-k must be a finite number"):
+        evaluate(untrained_ckpt, ensemble_k=float("inf"), progress=False)
 
 
 def test_trainer_evaluates_rollouts_every_n_steps(tiny_dataset_root, tmp_path):

@@ -40,10 +40,10 @@ def step_input(is_init: list[bool], batched: bool = True) -> TensorDict:
     return td if batched else td[0]
 
 
-def test_temporal_ensemble_matches_direct_weighted_average():
+@pytest.mark.parametrize("k", [0.3, -0.3])  # large enough that a wrong weight order shows; both signs
+def test_temporal_ensemble_matches_direct_weighted_average(k):
     torch.manual_seed(0)
     policy, record = recording_policy()
-    k = 0.3  # large enough that a wrong weight order shows
     executor = TemporalEnsemble(policy, k=k)
     history: list[list[tuple[int, torch.Tensor]]] = [[] for _ in range(B)]  # (query step, chunk) since reset
     resets = {0: range(B), 7: [1], 13: [0, 2]}
@@ -60,6 +60,17 @@ def test_temporal_ensemble_matches_direct_weighted_average():
             expected = (weights[:, None] * torch.stack(preds)).sum(0) / weights.sum()
             torch.testing.assert_close(action[env], expected)
     assert len(record.calls) == 24 and all(len(call) == B for call in record.calls)
+
+
+def test_temporal_ensemble_strongly_negative_k_plays_the_newest_chunk():
+    """k -> -inf is receding-horizon control: each step plays the latest query's first action (no overflow: at
+    k = -1000 the plain exp(-k i) is inf for every i > 0)."""
+    torch.manual_seed(0)
+    policy, record = recording_policy()
+    executor = TemporalEnsemble(policy, k=-1000.0)
+    for step in range(C + 5):
+        action = executor(step_input([step == 0] * B))["action"]
+        torch.testing.assert_close(action, torch.stack([chunk[0] for _, chunk in record.calls[-1]]))
 
 
 def test_temporal_ensemble_reset_method_and_first_step():

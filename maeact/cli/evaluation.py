@@ -29,6 +29,13 @@ def add_eval(sub) -> None:
         "with `maeact eval-merge`)",
     )
     p.add_argument("--temporal-ensemble", choices=["on", "off", "both"], default="both")
+    p.add_argument(
+        "--te-k",
+        type=float,
+        default=None,
+        help="temporal ensemble weight exp(-k i) of the i-th oldest prediction for a step (default ACT's 0.01: "
+        "nearly a plain average of the chunk's predictions; negative favours the newest)",
+    )
     p.add_argument("--workers", type=at_least(1), default=1, help="worker processes (results do not depend on it)")
     p.add_argument("--record", type=at_least(0), default=0, help="record the first K episodes per task to rollouts.rrd")
     p.add_argument("--out", type=Path, default=None, help="output folder (default <ckpt folder>/eval)")
@@ -51,6 +58,7 @@ def add_eval(sub) -> None:
 
 def _run_eval(args: argparse.Namespace) -> None:
     from maeact.evaluation import EVAL_SEED_BASE, SELECTION_SEED_BASE, evaluate, report_markdown
+    from maeact.modules.executors import ACT_ENSEMBLE_K
 
     report = evaluate(
         args.ckpt,
@@ -58,6 +66,7 @@ def _run_eval(args: argparse.Namespace) -> None:
         episodes=args.episodes,
         seeds=args.seeds,
         temporal_ensemble=args.temporal_ensemble,
+        ensemble_k=ACT_ENSEMBLE_K if args.te_k is None else args.te_k,
         workers=args.workers,
         record=args.record,
         out=args.out,

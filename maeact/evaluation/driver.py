@@ -7,6 +7,7 @@ otherwise. Jobs run inline or in a pool of worker processes (results do not depe
 
 from __future__ import annotations
 
+import math
 import multiprocessing as mp
 from collections.abc import Sequence
 from pathlib import Path
@@ -20,6 +21,7 @@ from maeact.envs.tasks import get_task
 from maeact.evaluation.journal import EpisodeJournal, job_key
 from maeact.evaluation.report import build_report, checkpoint_hash, report_markdown
 from maeact.evaluation.rollout import (
+    ACT_ENSEMBLE_K,
     EVAL_SEED_BASE,
     SEED_STRIDE,
     EpisodeJob,
@@ -37,6 +39,7 @@ def evaluate(
     episodes: int = 50,
     seeds: int = 3,
     temporal_ensemble: str = "both",
+    ensemble_k: float = ACT_ENSEMBLE_K,
     workers: int = 1,
     record: int = 0,
     out: str | Path | None = None,
@@ -54,6 +57,10 @@ def evaluate(
 
     ``resume``: episodes an interrupted run of the same evaluation journalled in ``out`` are reused, not rerun
     (`maeact.evaluation.journal`; the report is the same either way); false starts afresh.
+
+    ``ensemble_k``: the temporal ensemble's weight exp(-k i) of its i-th oldest prediction (ACT's 0.01, nearly a
+    plain average of the 100; negative favours the newest), recorded in ``eval.json``'s protocol; an evaluation
+    with another k is another evaluation (its own ``--out``: the journal does not mix them).
 
     ``amp`` / ``channels_last``: bf16 autocast and channels-last at inference, true/false or ``auto``
     (`maeact.fastpath.resolve_inference_fast_path`: channels-last for image policies, bf16 for large images); what
@@ -81,6 +88,9 @@ def evaluate(
     modes = {"on": [True], "off": [False], "both": [True, False]}.get(temporal_ensemble)
     if modes is None:
         raise ValueError(f"--temporal-ensemble must be on|off|both, got {temporal_ensemble!r}")
+    if not math.isfinite(ensemble_k):
+        raise ValueError(f"--te-k must be a finite number, got {ensemble_k}")
+    k = float(ensemble_k)
     if episodes < 1 or seeds < 1:
         raise ValueError(f"evaluation needs >= 1 episode and >= 1 seed, got episodes={episodes}, seeds={seeds}")
     if episodes >= SEED_STRIDE:
@@ -97,7 +107,8 @@ def evaluate(
             for s in seed_list:
                 for i in range(episodes):
                     rec = te == modes[0] and s == seed_list[0] and i < record
-                    jobs.append(EpisodeJob(ckpt, task, s, i, te, tuple(size), shade, max_steps, rec, **fast))
+                    job = EpisodeJob(ckpt, task, s, i, te, tuple(size), shade, max_steps, rec, **fast, ensemble_k=k)
+                    jobs.append(job)
     if shard is not None:
         index, count = shard
         if not 0 <= index < count:
@@ -118,7 +129,7 @@ def evaluate(
     report = build_report(ckpt, payload, recipe, tasks, modes, seed_list, episodes, results, max_steps, sha)
     if kept:
         report["resumed_episodes"] = len(kept)
-    report["protocol"] |= fast
+    report["protocol"] |= fast | {"temporal_ensemble_k": k}
     del payload
     if shard is not None:
         report["shard"] = list(shard)
@@ -190,10 +201,11 @@ def record_episode(
     max_steps: int | None = None,
     amp: bool | str = "auto",
     channels_last: bool | str = "auto",
+    ensemble_k: float = ACT_ENSEMBLE_K,
 ) -> Path:
     """Re-run one episode of an eval.json (``episodes[k]``) with recording on: rollouts are deterministic, so it
     is the same episode, now in a Rerun recording at ``path`` (give the evaluation's ``amp`` / ``channels_last``
-    when they were not ``auto``)."""
+    when they were not ``auto``, and its ``temporal_ensemble_k``)."""
     from maeact.checkpoint import read_checkpoint, recipe_from_dict
     from maeact.processor import PolicyProcessor
 
@@ -202,7 +214,7 @@ def record_episode(
     size, shadows = PolicyProcessor.from_state_dict(payload["processor"]).render_settings(episode["task"])
     job = EpisodeJob(str(ckpt), episode["task"], episode["seed"], episode["episode"], episode["temporal_ensemble"],
                      tuple(size), shadows, max_steps, record=True,
-                     **inference_settings(recipe, amp, channels_last))  # fmt: skip
+                     **inference_settings(recipe, amp, channels_last), ensemble_k=ensemble_k)  # fmt: skip
     result = _run([job], workers=1, progress=False)[0]
     if result.digest != episode["digest"]:
         raise RuntimeError(f"re-running episode {episode['episode']} of seed {episode['seed']} gave another "

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import maeact
 from maeact.envs.tasks import TASKS, get_task
-from maeact.evaluation.rollout import EpisodeResult
+from maeact.evaluation.rollout import ACT_ENSEMBLE_K, EpisodeResult
 
 MODES = {True: "te", False: "no_te"}
 """Temporal ensemble on/off -> the summary key."""
@@ -213,7 +213,17 @@ def confusion_table(report: dict) -> str:
     return "\n\n".join(blocks)
 
 
+def ensemble_note(report: dict) -> str:
+    """A line naming the temporal ensemble's weight when it is not ACT's (empty otherwise, and for reports that
+    predate the option)."""
+    k = report.get("protocol", {}).get("temporal_ensemble_k")
+    if k is None or k == ACT_ENSEMBLE_K:
+        return ""
+    weight = "temporal ensemble weight exp(-k i) of the i-th oldest prediction"
+    return f"w/ TE: {weight}, k = {k:g} (ACT's {ACT_ENSEMBLE_K:g})"
+
+
 def report_markdown(report: dict) -> str:
     """An evaluation's table.md: the paper's results table, then the prototype's confusion matrices."""
-    parts = [results_table([report]), confusion_table(report)]
+    parts = [results_table([report]), ensemble_note(report), confusion_table(report)]
     return "\n\n".join(p for p in parts if p)

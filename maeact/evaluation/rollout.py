@@ -18,6 +18,7 @@ import numpy as np
 import torch
 
 from maeact.envs.tasks import get_task
+from maeact.modules.executors import ACT_ENSEMBLE_K
 
 if TYPE_CHECKING:
     from tensordict import TensorDictBase
@@ -69,6 +70,8 @@ class EpisodeJob:
     """bf16 autocast around the network (resolved by `maeact.fastpath.resolve_inference_fast_path`)."""
     channels_last: bool = False
     """The backbone and the images channels-last."""
+    ensemble_k: float = ACT_ENSEMBLE_K
+    """The temporal ensemble's weight exp(-k i) of its i-th oldest prediction (with ``temporal_ensemble``)."""
 
 
 @dataclass
@@ -145,7 +148,8 @@ class RolloutWorker:
             cameras = ("top",)
         env = self.env(job.task, cameras, job.render_size, job.shadows, job.max_steps)
         deployed = DeployedPolicy(policy, recipe, processor, job.task, temporal_ensemble=job.temporal_ensemble,
-                                  amp=job.amp, channels_last=job.channels_last)  # fmt: skip
+                                  ensemble_k=job.ensemble_k, amp=job.amp,
+                                  channels_last=job.channels_last)  # fmt: skip
         start = start_objects(job.task, job.seed, job.episode)
         td = env.reset(TensorDict({INIT_ENV_STATE_KEY: torch.as_tensor(start)}, []))
         tasks = list(recipe.data.tasks)

@@ -140,13 +140,20 @@ class ChunkExecutor(_Executor):
         self._allocated = True
 
 
+ACT_ENSEMBLE_K = 0.01
+"""ACT's temporal-ensemble weight: w_i = exp(-k i) over the predictions for a step, i = 0 the oldest. At 0.01 the
+100 predictions of a C = 100 chunk weigh 1 to 0.37: nearly a plain average. A negative k favours the newest."""
+
+
 class TemporalEnsemble(_Executor):
     """Query every step; play the weighted average of all predictions made for this step (ACT's TE).
 
     At step t of an env, the predictions for t come from the last min(t + 1, C) queries; prediction i (i = 0 the
-    OLDEST) gets weight w_i = exp(-k i), normalised to sum 1, k = 0.01 by default. Chunks live in a ring buffer
-    [B, C, C, A] indexed by (query step mod C, offset in the chunk). Reads the policy's observation keys and
-    ``"is_init"``; writes ``"action"`` [B, A]. Put the policy in eval mode first (dropout off).
+    OLDEST) gets weight w_i = exp(-k i), normalised to sum 1, k = ``ACT_ENSEMBLE_K`` (0.01) by default; k < 0
+    favours the newest predictions (k -> -inf plays the latest chunk's first action: receding horizon). Chunks
+    live in a ring buffer [B, C, C, A] indexed by (query step mod C, offset in the chunk). Reads the policy's
+    observation keys and ``"is_init"``; writes ``"action"`` [B, A]. Put the policy in eval mode first (dropout
+    off).
 
     Examples:
         >>> import torch
@@ -162,7 +169,7 @@ class TemporalEnsemble(_Executor):
         (torch.Size([3, 14]), [3, 1, 3])
     """
 
-    def __init__(self, policy: TensorDictModuleBase, k: float = 0.01, **keys: NestedKey) -> None:
+    def __init__(self, policy: TensorDictModuleBase, k: float = ACT_ENSEMBLE_K, **keys: NestedKey) -> None:
         super().__init__(policy, **keys)
         if not math.isfinite(k):
             raise ValueError(f"k must be a finite number, got {k}")
@@ -187,7 +194,10 @@ class TemporalEnsemble(_Executor):
         candidates = self.buffer[envs[:, None], slots, age]  # [B, C, A]
         count = (self.t + 1).clamp(max=chunk)[:, None]  # predictions available for t
         rank = count - 1 - age  # 0 for the oldest prediction
-        weights = torch.where(age < count, torch.exp(-self.k * rank.to(pred.dtype)), 0.0)
+        exponent = -self.k * rank.to(pred.dtype)
+        if self.k < 0:  # the newest prediction's exponent is the largest: shift it to 0 (no overflow)
+            exponent = exponent + self.k * (count - 1).to(pred.dtype)
+        weights = torch.where(age < count, torch.exp(exponent), 0.0)
         weights = weights / weights.sum(dim=1, keepdim=True)
         self.t += 1
         return (weights.unsqueeze(-1) * candidates).sum(dim=1)
