@@ -57,6 +57,7 @@ class DeployedPolicy:
         temporal_ensemble: ACT's temporal ensemble (query every step) instead of chunk-by-chunk execution.
         ensemble_k: the ensemble's weight exp(-k i) of its i-th oldest prediction (ACT's 0.01; negative
             favours the newest).
+        execute_steps: without the ensemble, steps of each chunk played before the next query (None: all C).
         amp: bf16 autocast around the network (outputs stay fp32).
         channels_last: feed images channels-last (give a policy already converted with
             ``policy.to(memory_format=torch.channels_last)``; `maeact.evaluation` does).
@@ -71,6 +72,7 @@ class DeployedPolicy:
         *,
         temporal_ensemble: bool,
         ensemble_k: float = ACT_ENSEMBLE_K,
+        execute_steps: int | None = None,
         amp: bool = False,
         channels_last: bool = False,
     ):
@@ -78,7 +80,10 @@ class DeployedPolicy:
         self.policy = policy
         self.tap = PolicyTap(policy, amp=amp)
         self.channels_last = channels_last
-        self.executor = TemporalEnsemble(self.tap, k=ensemble_k) if temporal_ensemble else ChunkExecutor(self.tap)
+        if temporal_ensemble:
+            self.executor = TemporalEnsemble(self.tap, k=ensemble_k)
+        else:
+            self.executor = ChunkExecutor(self.tap, execute_steps)
         self.env_task = env_task
         self.device = next(policy.parameters()).device
         self.belief = 0

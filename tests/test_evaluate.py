@@ -111,6 +111,24 @@ def test_eval_temporal_ensemble_weight_is_a_protocol_option(untrained_ckpt, tmp_
     assert "k = " not in (tmp_path / "act" / "table.md").read_text()
 
 
+def test_eval_execute_steps_changes_the_chunked_mode_only(untrained_ckpt, tmp_path):
+    """Without TE, ``execute_steps`` re-queries every N steps instead of every chunk: recorded in the protocol,
+    named under the table, the TE episodes untouched; more than the chunk length is refused."""
+    kwargs = {"tasks": ["transfer_cube"], "episodes": 2, "seeds": 1, "max_steps": 12, "progress": False}
+    act = evaluate(untrained_ckpt, out=tmp_path / "act", **kwargs)
+    short = evaluate(untrained_ckpt, execute_steps=3, out=tmp_path / "short", **kwargs)
+    assert act["protocol"]["execute_steps"] == 10 and short["protocol"]["execute_steps"] == 3  # chunk_size 10
+
+    def digests(report, te):
+        return [e["digest"] for e in report["episodes"] if e["temporal_ensemble"] == te]
+
+    assert digests(act, True) == digests(short, True) and digests(act, False) != digests(short, False)
+    assert "w/o TE: 3 steps of each 10-step chunk" in (tmp_path / "short" / "table.md").read_text()
+    assert "steps of each" not in (tmp_path / "act" / "table.md").read_text()
+    with pytest.raises(ValueError, match="--execute-steps must be 1-10"):
+        evaluate(untrained_ckpt, execute_steps=11, **kwargs)
+
+
 def test_eval_records_rollouts(untrained_ckpt, tmp_path):
     report = evaluate(untrained_ckpt, tasks=["insertion"], episodes=1, seeds=1, max_steps=8, record=1,
                       temporal_ensemble="on", out=tmp_path, progress=False)  # fmt: skip

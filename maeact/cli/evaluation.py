@@ -36,6 +36,12 @@ def add_eval(sub) -> None:
         help="temporal ensemble weight exp(-k i) of the i-th oldest prediction for a step (default ACT's 0.01: "
         "nearly a plain average of the chunk's predictions; negative favours the newest)",
     )
+    p.add_argument(
+        "--execute-steps",
+        type=at_least(1),
+        default=None,
+        help="w/o TE: steps of each chunk played before the next query (default: the whole chunk, ACT's)",
+    )
     p.add_argument("--workers", type=at_least(1), default=1, help="worker processes (results do not depend on it)")
     p.add_argument("--record", type=at_least(0), default=0, help="record the first K episodes per task to rollouts.rrd")
     p.add_argument("--out", type=Path, default=None, help="output folder (default <ckpt folder>/eval)")
@@ -67,6 +73,7 @@ def _run_eval(args: argparse.Namespace) -> None:
         seeds=args.seeds,
         temporal_ensemble=args.temporal_ensemble,
         ensemble_k=ACT_ENSEMBLE_K if args.te_k is None else args.te_k,
+        execute_steps=args.execute_steps,
         workers=args.workers,
         record=args.record,
         out=args.out,

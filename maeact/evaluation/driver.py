@@ -40,6 +40,7 @@ def evaluate(
     seeds: int = 3,
     temporal_ensemble: str = "both",
     ensemble_k: float = ACT_ENSEMBLE_K,
+    execute_steps: int | None = None,
     workers: int = 1,
     record: int = 0,
     out: str | Path | None = None,
@@ -61,6 +62,9 @@ def evaluate(
     ``ensemble_k``: the temporal ensemble's weight exp(-k i) of its i-th oldest prediction (ACT's 0.01, nearly a
     plain average of the 100; negative favours the newest), recorded in ``eval.json``'s protocol; an evaluation
     with another k is another evaluation (its own ``--out``: the journal does not mix them).
+
+    ``execute_steps``: without the ensemble, how many steps of each chunk are played before the next query
+    (None: the whole chunk, ACT's; 1 re-plans every step); recorded in the protocol as ``execute_steps``.
 
     ``amp`` / ``channels_last``: bf16 autocast and channels-last at inference, true/false or ``auto``
     (`maeact.fastpath.resolve_inference_fast_path`: channels-last for image policies, bf16 for large images); what
@@ -91,6 +95,9 @@ def evaluate(
     if not math.isfinite(ensemble_k):
         raise ValueError(f"--te-k must be a finite number, got {ensemble_k}")
     k = float(ensemble_k)
+    chunk = recipe.model.chunk_size
+    if execute_steps is not None and not 1 <= execute_steps <= chunk:
+        raise ValueError(f"--execute-steps must be 1-{chunk} (the policy's chunk length), got {execute_steps}")
     if episodes < 1 or seeds < 1:
         raise ValueError(f"evaluation needs >= 1 episode and >= 1 seed, got episodes={episodes}, seeds={seeds}")
     if episodes >= SEED_STRIDE:
@@ -98,6 +105,7 @@ def evaluate(
     out = Path(out) if out else Path(ckpt).parent / "eval"
     seed_list = eval_seeds(seeds, seed_base)
     fast = inference_settings(recipe, amp, channels_last)
+    execution = {True: {"ensemble_k": k}, False: {"execute_steps": execute_steps}}  # each mode's own setting
     jobs = []
     for task in tasks:
         size, shade = processor.render_settings(task)
@@ -107,7 +115,7 @@ def evaluate(
             for s in seed_list:
                 for i in range(episodes):
                     rec = te == modes[0] and s == seed_list[0] and i < record
-                    job = EpisodeJob(ckpt, task, s, i, te, tuple(size), shade, max_steps, rec, **fast, ensemble_k=k)
+                    job = EpisodeJob(ckpt, task, s, i, te, tuple(size), shade, max_steps, rec, **fast, **execution[te])
                     jobs.append(job)
     if shard is not None:
         index, count = shard
@@ -129,7 +137,7 @@ def evaluate(
     report = build_report(ckpt, payload, recipe, tasks, modes, seed_list, episodes, results, max_steps, sha)
     if kept:
         report["resumed_episodes"] = len(kept)
-    report["protocol"] |= fast | {"temporal_ensemble_k": k}
+    report["protocol"] |= fast | {"temporal_ensemble_k": k, "execute_steps": execute_steps or chunk}
     del payload
     if shard is not None:
         report["shard"] = list(shard)
@@ -202,10 +210,11 @@ def record_episode(
     amp: bool | str = "auto",
     channels_last: bool | str = "auto",
     ensemble_k: float = ACT_ENSEMBLE_K,
+    execute_steps: int | None = None,
 ) -> Path:
     """Re-run one episode of an eval.json (``episodes[k]``) with recording on: rollouts are deterministic, so it
     is the same episode, now in a Rerun recording at ``path`` (give the evaluation's ``amp`` / ``channels_last``
-    when they were not ``auto``, and its ``temporal_ensemble_k``)."""
+    when they were not ``auto``, and its ``temporal_ensemble_k`` / ``execute_steps`` where they were not ACT's)."""
     from maeact.checkpoint import read_checkpoint, recipe_from_dict
     from maeact.processor import PolicyProcessor
 
@@ -214,7 +223,9 @@ def record_episode(
     size, shadows = PolicyProcessor.from_state_dict(payload["processor"]).render_settings(episode["task"])
     job = EpisodeJob(str(ckpt), episode["task"], episode["seed"], episode["episode"], episode["temporal_ensemble"],
                      tuple(size), shadows, max_steps, record=True,
-                     **inference_settings(recipe, amp, channels_last), ensemble_k=ensemble_k)  # fmt: skip
+                     **inference_settings(recipe, amp, channels_last),
+                     **({"ensemble_k": ensemble_k} if episode["temporal_ensemble"]
+                        else {"execute_steps": execute_steps}))  # fmt: skip
     result = _run([job], workers=1, progress=False)[0]
     if result.digest != episode["digest"]:
         raise RuntimeError(f"re-running episode {episode['episode']} of seed {episode['seed']} gave another "

@@ -213,17 +213,22 @@ def confusion_table(report: dict) -> str:
     return "\n\n".join(blocks)
 
 
-def ensemble_note(report: dict) -> str:
-    """A line naming the temporal ensemble's weight when it is not ACT's (empty otherwise, and for reports that
-    predate the option)."""
-    k = report.get("protocol", {}).get("temporal_ensemble_k")
-    if k is None or k == ACT_ENSEMBLE_K:
-        return ""
-    weight = "temporal ensemble weight exp(-k i) of the i-th oldest prediction"
-    return f"w/ TE: {weight}, k = {k:g} (ACT's {ACT_ENSEMBLE_K:g})"
+def execution_note(report: dict) -> str:
+    """Lines naming how chunks were executed where it is not ACT's way (empty otherwise, and for reports that
+    predate the options): the temporal ensemble's weight, and how much of each chunk is played without it."""
+    protocol = report.get("protocol", {})
+    lines = []
+    k = protocol.get("temporal_ensemble_k")
+    if k is not None and k != ACT_ENSEMBLE_K:
+        weight = "temporal ensemble weight exp(-k i) of the i-th oldest prediction"
+        lines.append(f"w/ TE: {weight}, k = {k:g} (ACT's {ACT_ENSEMBLE_K:g})")
+    steps, chunk = protocol.get("execute_steps"), report.get("recipe", {}).get("model", {}).get("chunk_size")
+    if steps is not None and chunk is not None and steps != chunk:
+        lines.append(f"w/o TE: {steps} steps of each {chunk}-step chunk played before the next query")
+    return "\n\n".join(lines)
 
 
 def report_markdown(report: dict) -> str:
     """An evaluation's table.md: the paper's results table, then the prototype's confusion matrices."""
-    parts = [results_table([report]), ensemble_note(report), confusion_table(report)]
+    parts = [results_table([report]), execution_note(report), confusion_table(report)]
     return "\n\n".join(p for p in parts if p)

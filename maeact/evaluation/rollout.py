@@ -72,6 +72,8 @@ class EpisodeJob:
     """The backbone and the images channels-last."""
     ensemble_k: float = ACT_ENSEMBLE_K
     """The temporal ensemble's weight exp(-k i) of its i-th oldest prediction (with ``temporal_ensemble``)."""
+    execute_steps: int | None = None
+    """Without the ensemble, steps of each chunk played before the next query (None: the whole chunk)."""
 
 
 @dataclass
@@ -148,7 +150,7 @@ class RolloutWorker:
             cameras = ("top",)
         env = self.env(job.task, cameras, job.render_size, job.shadows, job.max_steps)
         deployed = DeployedPolicy(policy, recipe, processor, job.task, temporal_ensemble=job.temporal_ensemble,
-                                  ensemble_k=job.ensemble_k, amp=job.amp,
+                                  ensemble_k=job.ensemble_k, execute_steps=job.execute_steps, amp=job.amp,
                                   channels_last=job.channels_last)  # fmt: skip
         start = start_objects(job.task, job.seed, job.episode)
         td = env.reset(TensorDict({INIT_ENV_STATE_KEY: torch.as_tensor(start)}, []))
