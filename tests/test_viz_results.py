@@ -56,6 +56,17 @@ def test_paper_numbers_match_table3():
         assert cells == ours, row["name"]
 
 
+def test_protocol_names_a_chunk_execution_that_is_not_acts():
+    report = _report("mini/mae_act_ukh", BOTH) | {"recipe": {"data": {"tasks": BOTH}, "model": {"chunk_size": 100}}}
+    assert viz._protocol(report) == "10 episodes x 2 seeds"  # a report from before the options: ACT's way
+    report["protocol"] |= {"temporal_ensemble_k": 0.01, "execute_steps": 100}
+    assert viz._protocol(report) == "10 episodes x 2 seeds"
+    report["protocol"] |= {"temporal_ensemble_k": -0.2, "execute_steps": 25}
+    assert viz._protocol(report) == (
+        "10 episodes x 2 seeds, TE weight k = -0.2 (ACT's 0.01), w/o TE 25 of each 100-step chunk played"
+    )
+
+
 def test_row_key_matches_every_recipe():
     assert viz.row_key("mini/mae_act_ukh") == viz.row_key("mini_mae_act_ukh") == "mae_act_ukh"
     assert viz.row_key("mae_act_u") == "mae_act_u" and viz.row_key("ae_act_uk") == "ae_act_uk"

@@ -26,6 +26,7 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Patch
 
 from maeact.envs.tasks import TASKS as REGISTRY
+from maeact.modules.executors import ACT_ENSEMBLE_K
 
 try:  # imported as the package viz (tests, `python -m viz.results`) or run as a script (viz/ on sys.path)
     from viz.paper import MODES, PAPER, PAPER_EPISODES, PAPER_ROWS, PAPER_SEEDS, TABLE1, TASKS
@@ -134,7 +135,12 @@ def _protocol(report: Mapping[str, Any]) -> str:
         return "protocol unknown"
     text = f"{p.get('episodes_per_seed', '?')} episodes x {p.get('seeds', '?')} seeds"
     steps = p.get("max_steps", 400)
-    return text + ("" if steps == 400 else f", {steps}-step episodes (the paper's are 400)")
+    text += "" if steps == 400 else f", {steps}-step episodes (the paper's are 400)"
+    k = p.get("temporal_ensemble_k", ACT_ENSEMBLE_K)  # how chunks were executed, where it is not ACT's way
+    text += "" if k == ACT_ENSEMBLE_K else f", TE weight k = {k:g} (ACT's {ACT_ENSEMBLE_K:g})"
+    chunk = (report.get("recipe") or {}).get("model", {}).get("chunk_size")
+    played = p.get("execute_steps", chunk)
+    return text + ("" if played == chunk else f", w/o TE {played} of each {chunk}-step chunk played")
 
 
 # -- rows ------------------------------------------------------------------------------------------------------
