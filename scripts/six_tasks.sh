@@ -54,7 +54,8 @@ figures() {
   # the verdict's differences (per task and over the six, bootstrap over training seeds and episodes)
   $BIN/python viz/study.py "$OUT" --out "$OUT/figures" --pending \
     --compare act_unified_six mae_act_ukh_six --compare act_separate_six mae_act_ukh_six \
-    --compare act_separate_six act_unified_six --compare act_unified_six act_unified_proto_six
+    --compare act_separate_six act_unified_six --compare act_unified_six act_unified_proto_six \
+    --compare mae_act_ukh_six mae_act_ukh_detach_six --compare act_separate_six mae_act_ukh_detach_six
   local report
   for report in "$OUT"/*/seed*/eval.json; do  # the prototype's confusion, for the rows that have a prototype
     if $BIN/python -c "import json, sys; sys.exit('confusion' not in json.load(open(sys.argv[1])))" "$report"; then

@@ -171,6 +171,39 @@ def test_task_classifier_row_trains_the_encoder_through_the_prototype_loss_alone
     torch.testing.assert_close(before, after)
 
 
+def test_detached_prototype_learns_from_the_memory_without_moving_the_encoder():
+    """``model.prototype_detach``: the same psi and actions, but its CE trains only its Linear, not the encoder."""
+    r = load_recipe("mini/mae_act_ukh_detach_six", TINY_MODEL)
+    paper = load_recipe("mini/mae_act_ukh_six", TINY_MODEL)
+    assert r.model.prototype_detach and not paper.model.prototype_detach
+    n, b, chunk = len(SIX), 6, r.model.chunk_size
+    batch = TensorDict(
+        {
+            "observation": {"qpos": torch.randn(b, 14), "env_state": torch.randn(b, r.model.env_state_dim)},
+            "action": torch.randn(b, chunk, 14),
+            "action_is_pad": torch.zeros(b, chunk, dtype=torch.bool),
+            "task_id": torch.arange(b) % n,
+        },
+        batch_size=[b],
+    )
+    outputs, encoder_grads = [], []
+    for recipe in (paper, r):
+        torch.manual_seed(0)
+        policy = build_policy(recipe.model)
+        loss = build_loss(recipe.loss, policy, num_tasks=n)
+        torch.manual_seed(1)
+        out = loss(batch.clone())
+        out["loss_prototype"].backward()
+        grads = {name: p.grad for name, p in policy.named_parameters()}
+        assert any(g is not None and g.abs().sum() > 0 for name, g in grads.items() if "classifier" in name)
+        encoder_grads.append(any(g is not None and g.abs().sum() > 0 for name, g in grads.items() if "encoder" in name))
+        outputs.append(out["loss_prototype"].detach())
+    assert encoder_grads == [True, False]  # the paper's CE moves the encoder, the detached one does not
+    torch.testing.assert_close(outputs[0], outputs[1])  # the same values: only the gradient's path differs
+    with pytest.raises(ValueError, match="prototype_detach=true, but this model has no task prototype"):
+        load_recipe("mini/act_unified_six", [*TINY_MODEL, "model.prototype_detach=true"])
+
+
 @pytest.fixture(scope="module")
 def six_task_root(tiny_dataset_root, tmp_path_factory):
     """Two tiny scripted episodes of every task: the conftest's two, plus the four new ones (no cameras)."""

@@ -88,6 +88,11 @@ class ModelConfig:
     heads); ``true`` = built on an ACT as well, as an auxiliary task classifier nothing else reads: its
     cross-entropy (Eq. 16) trains the shared encoder to carry the task, MAE-ACT's prototype loss without its
     expert queries (an ablation that splits the two); ``false`` = never (an error where something reads it)."""
+    prototype_detach: bool = False
+    """Stop the prototype cross-entropy's gradient at psi's input: ``false`` (the paper's Eq. 16, the CE also
+    trains the shared encoder) or ``true`` (psi's Linear learns from a detached copy of the encoder memory, so
+    only the action losses shape the encoder; an ablation for the six-task finding that the CE on the encoder
+    costs unified ACT its cube grasps)."""
     backbone: BackboneConfig = field(default_factory=BackboneConfig)
     """Image backbone settings."""
 
@@ -110,6 +115,11 @@ class ModelConfig:
         _one_of("queries", self.queries, QUERIES)
         _one_of("heads", self.heads, HEADS)
         _one_of("selection", self.selection, SELECTIONS)
+        if self.prototype_detach and not self.has_prototype:
+            raise ValueError(
+                "model.prototype_detach=true, but this model has no task prototype: set model.prototype=true or use "
+                "expert queries / task heads, or leave model.prototype_detach false"
+            )
         if self.prototype is False and self.reads_task:
             raise ValueError(
                 f"model.prototype=false, but model.queries={self.queries} / model.heads={self.heads} read the task "

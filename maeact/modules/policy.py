@@ -89,7 +89,8 @@ def build_policy(cfg: ModelConfig | Any) -> TensorDictSequential:
         PolicyModule(TransformerEncoder(cfg.enc_layers, **layer), [ENC_TOKENS, ENC_POS], [MEMORY]),
     ]
     if cfg.has_prototype:
-        modules.append(PolicyModule(TaskPrototype(dim, cfg.num_tasks), [MEMORY], [TASK_LOGITS, TASK_PROBS]))
+        prototype = TaskPrototype(dim, cfg.num_tasks, detach=cfg.prototype_detach)
+        modules.append(PolicyModule(prototype, [MEMORY], [TASK_LOGITS, TASK_PROBS]))
     if cfg.queries == "positional":
         modules.append(PolicyModule(PositionalQueries(cfg.chunk_size, dim), [MEMORY], [QUERIES]))
     else:
