@@ -112,6 +112,25 @@ def test_six_task_mae_act_banks_take_n_from_the_tasks():
     assert unified["prototype"] == 0 and unified["queries"] == c * d
 
 
+def _synthetic_batch(recipe, b: int, is_pad: torch.Tensor | None = None) -> TensorDict:
+    """A training batch of random observations and chunks, the tasks in turn (task_id = i mod N)."""
+    chunk = recipe.model.chunk_size
+    return TensorDict(
+        {
+            "observation": {"qpos": torch.randn(b, 14), "env_state": torch.randn(b, recipe.model.env_state_dim)},
+            "action": torch.randn(b, chunk, 14),
+            "action_is_pad": torch.zeros(b, chunk, dtype=torch.bool) if is_pad is None else is_pad,
+            "task_id": torch.arange(b) % len(SIX),
+        },
+        batch_size=[b],
+    )
+
+
+def _moved(module: torch.nn.Module, part: str) -> bool:
+    """Whether the last backward gave a nonzero gradient to any parameter whose name contains ``part``."""
+    return any(p.grad is not None and p.grad.abs().sum() > 0 for name, p in module.named_parameters() if part in name)
+
+
 def test_six_task_policy_forward_and_loss_on_a_synthetic_batch():
     r = load_recipe("mini/mae_act_ukh_six", TINY_MODEL)
     n, b, chunk = len(SIX), 12, r.model.chunk_size
@@ -120,15 +139,7 @@ def test_six_task_policy_forward_and_loss_on_a_synthetic_batch():
     loss = build_loss(r.loss, policy, num_tasks=n)
     is_pad = torch.zeros(b, chunk, dtype=torch.bool)
     is_pad[0, chunk // 2 :] = True
-    batch = TensorDict(
-        {
-            "observation": {"qpos": torch.randn(b, 14), "env_state": torch.randn(b, r.model.env_state_dim)},
-            "action": torch.randn(b, chunk, 14),
-            "action_is_pad": is_pad,
-            "task_id": torch.arange(b) % n,  # every task twice
-        },
-        batch_size=[b],
-    )
+    batch = _synthetic_batch(r, b, is_pad)  # every task twice
     out = loss(batch)
     assert {"prototype", "latent"} <= set(loss.terms)
     total = sum(value for key, value in out.items() if key.startswith("loss"))  # as the trainer sums them
@@ -145,23 +156,15 @@ def test_six_task_policy_forward_and_loss_on_a_synthetic_batch():
 def test_task_classifier_row_trains_the_encoder_through_the_prototype_loss_alone():
     """``model.prototype=true`` on ACT: psi and its CE exist, the CE moves the shared encoder, nothing reads psi."""
     r = load_recipe("mini/act_unified_proto_six", TINY_MODEL)
-    n, b, chunk = len(SIX), 6, r.model.chunk_size
+    n, b = len(SIX), 6
     torch.manual_seed(0)
     policy = build_policy(r.model)
     loss = build_loss(r.loss, policy, num_tasks=n)
     assert "prototype" in loss.terms and "latent" not in loss.terms
-    batch = TensorDict(
-        {
-            "observation": {"qpos": torch.randn(b, 14), "env_state": torch.randn(b, r.model.env_state_dim)},
-            "action": torch.randn(b, chunk, 14),
-            "action_is_pad": torch.zeros(b, chunk, dtype=torch.bool),
-            "task_id": torch.arange(b) % n,
-        },
-        batch_size=[b],
-    )
+    batch = _synthetic_batch(r, b)
     loss(batch)["loss_prototype"].backward()
+    assert _moved(policy, "encoder")
     grads = {name: p.grad for name, p in policy.named_parameters()}
-    assert any(g is not None and g.abs().sum() > 0 for name, g in grads.items() if "encoder" in name)
     assert all(g is None or not g.any() for name, g in grads.items() if "query_embed" in name or "head" in name)
     with torch.no_grad():  # the actions do not depend on psi: the same with the classifier's weights zeroed
         policy.eval()
@@ -176,16 +179,8 @@ def test_detached_prototype_learns_from_the_memory_without_moving_the_encoder():
     r = load_recipe("mini/mae_act_ukh_detach_six", TINY_MODEL)
     paper = load_recipe("mini/mae_act_ukh_six", TINY_MODEL)
     assert r.model.prototype_detach and not paper.model.prototype_detach
-    n, b, chunk = len(SIX), 6, r.model.chunk_size
-    batch = TensorDict(
-        {
-            "observation": {"qpos": torch.randn(b, 14), "env_state": torch.randn(b, r.model.env_state_dim)},
-            "action": torch.randn(b, chunk, 14),
-            "action_is_pad": torch.zeros(b, chunk, dtype=torch.bool),
-            "task_id": torch.arange(b) % n,
-        },
-        batch_size=[b],
-    )
+    n, b = len(SIX), 6
+    batch = _synthetic_batch(r, b)
     outputs, encoder_grads = [], []
     for recipe in (paper, r):
         torch.manual_seed(0)
@@ -194,9 +189,8 @@ def test_detached_prototype_learns_from_the_memory_without_moving_the_encoder():
         torch.manual_seed(1)
         out = loss(batch.clone())
         out["loss_prototype"].backward()
-        grads = {name: p.grad for name, p in policy.named_parameters()}
-        assert any(g is not None and g.abs().sum() > 0 for name, g in grads.items() if "classifier" in name)
-        encoder_grads.append(any(g is not None and g.abs().sum() > 0 for name, g in grads.items() if "encoder" in name))
+        assert _moved(policy, "classifier")
+        encoder_grads.append(_moved(policy, "encoder"))
         outputs.append(out["loss_prototype"].detach())
     assert encoder_grads == [True, False]  # the paper's CE moves the encoder, the detached one does not
     torch.testing.assert_close(outputs[0], outputs[1])  # the same values: only the gradient's path differs
