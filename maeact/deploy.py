@@ -3,7 +3,7 @@
 Every conversion is the checkpoint's :class:`~maeact.processor.PolicyProcessor`; this class only drives it:
 it keeps the task the policy believes it runs (the prototype's argmax of the last query), which picks per-task
 statistics, and executes chunks (chunk by chunk, or with the temporal ensemble). The policy never sees a task
-label.
+label (except under the task oracle, an evaluation diagnostic).
 """
 
 from __future__ import annotations
@@ -14,8 +14,9 @@ from tensordict.nn import TensorDictModuleBase
 
 from maeact.config import RecipeConfig
 from maeact.fastpath import images_channels_last
-from maeact.keys import ACTION, ACTION_PRED, TASK_PROBS
+from maeact.keys import ACTION, ACTION_PRED, PROTOTYPE_PROBS, TASK_PROBS
 from maeact.modules.executors import ACT_ENSEMBLE_K, ChunkExecutor, TemporalEnsemble
+from maeact.modules.oracle import with_task_oracle
 from maeact.processor import PolicyProcessor
 
 
@@ -43,7 +44,7 @@ class PolicyTap(TensorDictModuleBase):
 
     def forward(self, td: TensorDictBase) -> TensorDictBase:
         out = self.infer(td)
-        keep = [k for k in (ACTION_PRED, TASK_PROBS) if k in out.keys(include_nested=True)]
+        keep = [k for k in (ACTION_PRED, TASK_PROBS, PROTOTYPE_PROBS) if k in out.keys(include_nested=True)]
         self.last = out.select(*keep).clone()
         return out
 
@@ -61,6 +62,8 @@ class DeployedPolicy:
         amp: bf16 autocast around the network (outputs stay fp32).
         channels_last: feed images channels-last (give a policy already converted with
             ``policy.to(memory_format=torch.channels_last)``; `maeact.evaluation` does).
+        task_oracle: a diagnostic, never a deployment: the index of the true task, which then routes the
+            decoder instead of the prototype's belief (`maeact.modules.oracle`); :meth:`task_probs` stays psi's.
     """
 
     def __init__(
@@ -75,10 +78,11 @@ class DeployedPolicy:
         execute_steps: int | None = None,
         amp: bool = False,
         channels_last: bool = False,
+        task_oracle: int | None = None,
     ):
         self.recipe, self.processor = recipe, processor
-        self.policy = policy
-        self.tap = PolicyTap(policy, amp=amp)
+        self.policy = policy if task_oracle is None else with_task_oracle(policy, task_oracle)
+        self.tap = PolicyTap(self.policy, amp=amp)
         self.channels_last = channels_last
         if temporal_ensemble:
             self.executor = TemporalEnsemble(self.tap, k=ensemble_k)
@@ -125,17 +129,18 @@ class DeployedPolicy:
         return self.processor.action(action, self.belief)[0].cpu()
 
     def believed_task(self) -> int:
-        """argmax psi of the last query (the current belief without a prototype)."""
+        """argmax psi of the last query (the current belief without a prototype; the oracle's task with one)."""
         last = self.tap.last
         if last is None or TASK_PROBS not in last.keys(include_nested=True):
             return self.belief
         return int(last[TASK_PROBS][0].argmax())
 
     def task_probs(self) -> torch.Tensor | None:
+        """psi of the last query: what the prototype believed (under a task oracle too), None without one."""
         last = self.tap.last
-        if last is None or TASK_PROBS not in last.keys(include_nested=True):
-            return None
-        return last[TASK_PROBS][0].cpu()
+        keys = [] if last is None else last.keys(include_nested=True)
+        key = PROTOTYPE_PROBS if PROTOTYPE_PROBS in keys else TASK_PROBS
+        return last[key][0].cpu() if key in keys else None
 
     def action_chunk(self) -> torch.Tensor | None:
         """The last predicted chunk, un-normalised: [C, 14]."""

@@ -18,6 +18,8 @@ TASK_ID = "task_id"
 """[B] int64 training label; the policy never reads it at inference."""
 MU, LOGVAR, Z = ("latent", "mu"), ("latent", "logvar"), ("latent", "z")
 TASK_LOGITS, TASK_PROBS = ("task", "logits"), ("task", "probs")
+PROTOTYPE_PROBS = ("task", "prototype_probs")
+"""[B, N] what the prototype believed, kept where a task oracle overwrote ``TASK_PROBS`` (evaluation only)."""
 ACTION_PRED = "action_pred"
 """[B, C, 14] predicted chunk, normalised."""
 

@@ -93,6 +93,8 @@ def test_eval_without_a_prototype_has_no_confusion_matrix(tiny_dataset_root, tmp
                       out=tmp_path / "eval", progress=False)  # fmt: skip
     assert "confusion" not in report and report["episodes"][0]["beliefs"] is None
     assert "Prototype confusion" not in (tmp_path / "eval" / "table.md").read_text()
+    with pytest.raises(ValueError, match="routes nothing by the task"):  # nothing for a task oracle to route
+        evaluate(ckpt, task_oracle=True, progress=False)
 
 
 def test_eval_temporal_ensemble_weight_is_a_protocol_option(untrained_ckpt, tmp_path):
@@ -127,6 +129,58 @@ def test_eval_execute_steps_changes_the_chunked_mode_only(untrained_ckpt, tmp_pa
     assert "steps of each" not in (tmp_path / "act" / "table.md").read_text()
     with pytest.raises(ValueError, match="--execute-steps must be 1-10"):
         evaluate(untrained_ckpt, execute_steps=11, **kwargs)
+
+
+def test_task_oracle_acts_as_a_prototype_that_names_the_true_task():
+    """Routed by the oracle, MAE-ACT acts exactly as it does when psi is certain of that task, and psi's own
+    belief is kept beside it."""
+    from tensordict import TensorDict
+
+    from maeact.keys import ACTION_PRED, PROTOTYPE_PROBS, TASK_PROBS
+    from maeact.modules import ModelConfig
+    from maeact.modules.oracle import with_task_oracle
+    from maeact.modules.prototype import TaskPrototype
+
+    torch.manual_seed(0)
+    cfg = ModelConfig(observation="state", env_state_dim=21, hidden_dim=32, ff_dim=64, chunk_size=10, num_tasks=3,
+                      queries="mixture", heads="task")  # fmt: skip
+    policy = build_policy(cfg).eval()
+    (prototype,) = [m for m in policy.modules() if isinstance(m, TaskPrototype)]
+    obs = TensorDict({"observation": {"qpos": torch.randn(4, 14), "env_state": torch.randn(4, 21)}}, [4])
+
+    def certain_of(task: int) -> TensorDict:  # psi made certain of ``task`` on every input: softmax one-hot
+        with torch.no_grad():
+            prototype.classifier.weight.zero_()
+            prototype.classifier.bias.copy_(torch.full((3,), -1e4).index_fill(0, torch.tensor(task), 1e4))
+            return policy(obs.clone())
+
+    told, believed = certain_of(0), certain_of(2)
+    with torch.no_grad():
+        oracle = with_task_oracle(policy, 0)(obs.clone())  # psi still certain of task 2
+    assert torch.equal(oracle[ACTION_PRED], told[ACTION_PRED])
+    assert not torch.allclose(oracle[ACTION_PRED], believed[ACTION_PRED])
+    assert torch.equal(oracle[TASK_PROBS], told[TASK_PROBS])
+    assert torch.equal(oracle[PROTOTYPE_PROBS], believed[TASK_PROBS])
+    with pytest.raises(ValueError, match="task index 3 is not one of the policy's 3 tasks"):
+        with_task_oracle(policy, 3)
+
+
+def test_eval_task_oracle_is_a_protocol_option(untrained_ckpt, tmp_path):
+    """The oracle changes the episodes, is recorded in the protocol and named under the table; the accuracy it
+    reports is still the prototype's (the untrained psi believes transfer cube in insertion episodes); a task
+    outside the policy's has no true task to give."""
+    kwargs = {"tasks": ["insertion"], "episodes": 2, "seeds": 1, "max_steps": 12, "temporal_ensemble": "on",
+              "progress": False}  # fmt: skip
+    plain = evaluate(untrained_ckpt, out=tmp_path / "plain", **kwargs)
+    oracle = evaluate(untrained_ckpt, task_oracle=True, out=tmp_path / "oracle", **kwargs)
+    assert oracle["protocol"]["task_oracle"] is True and "task_oracle" not in plain["protocol"]
+    assert [e["digest"] for e in plain["episodes"]] != [e["digest"] for e in oracle["episodes"]]
+    (believed,) = oracle["confusion"]["te"]["steps"]  # the insertion row: psi's beliefs, not the oracle's one-hot
+    assert sum(believed) == 2 * 12 and believed[0] > 0 and oracle["episodes"][0]["task_accuracy"] < 1.0
+    assert "task oracle: the true task" in (tmp_path / "oracle" / "table.md").read_text()
+    assert "task oracle" not in (tmp_path / "plain" / "table.md").read_text()
+    with pytest.raises(ValueError, match="stack_cube is not one of the policy's tasks"):
+        evaluate(untrained_ckpt, tasks=["stack_cube"], task_oracle=True, progress=False)
 
 
 def test_eval_records_rollouts(untrained_ckpt, tmp_path):

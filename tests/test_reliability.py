@@ -324,6 +324,11 @@ def bad_inputs(tiny_dataset_root, tmp_path_factory):
         ("eval --record -1", ["eval", "--ckpt", str(ckpt), "--record", "-1"], "--record: must be >= 0"),
         ("eval unknown task", ["eval", "--ckpt", str(ckpt), "--tasks", "stack"], "unknown task 'stack'"),
         ("eval --te-k nan", ["eval", "--ckpt", str(ckpt), "--te-k", "nan"], "--te-k must be a finite number"),
+        (
+            "eval --task-oracle, task outside the policy's",
+            ["eval", "--ckpt", str(ckpt), "--tasks", "stack_cube", "--task-oracle"],
+            "stack_cube is not one of the policy's tasks",
+        ),
         ("collect unknown task", ["collect", "--task", "stack"], "unknown task 'stack'"),
         ("collect unknown camera", ["collect", "--task", "insertion", "--cameras", "side"], "unknown camera"),
         ("collect --workers 0", ["collect", "--task", "insertion", "--workers", "0"], "--workers: must be >= 1"),

@@ -42,6 +42,12 @@ def add_eval(sub) -> None:
         default=None,
         help="w/o TE: steps of each chunk played before the next query (default: the whole chunk, ACT's)",
     )
+    p.add_argument(
+        "--task-oracle",
+        action="store_true",
+        help="diagnostic: the true task, not the prototype's belief, routes the expert queries and task heads "
+        "(is a lost task lost to task identification?); the reported prototype accuracy stays psi's own",
+    )
     p.add_argument("--workers", type=at_least(1), default=1, help="worker processes (results do not depend on it)")
     p.add_argument("--record", type=at_least(0), default=0, help="record the first K episodes per task to rollouts.rrd")
     p.add_argument("--out", type=Path, default=None, help="output folder (default <ckpt folder>/eval)")
@@ -84,6 +90,7 @@ def _run_eval(args: argparse.Namespace) -> None:
         amp=switch(args.amp),
         channels_last=switch(args.channels_last),
         resume=not args.fresh,
+        task_oracle=args.task_oracle,
     )
     print(report_markdown(report))
     print(f"results: {report['out']}/eval.json")

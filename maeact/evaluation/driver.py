@@ -53,6 +53,7 @@ def evaluate(
     amp: bool | str = "auto",
     channels_last: bool | str = "auto",
     resume: bool = True,
+    task_oracle: bool = False,
 ) -> dict:
     """Evaluate a checkpoint; writes ``eval.json`` and ``table.md`` (and ``rollouts.rrd`` with ``record``).
 
@@ -65,6 +66,10 @@ def evaluate(
 
     ``execute_steps``: without the ensemble, how many steps of each chunk are played before the next query
     (None: the whole chunk, ACT's; 1 re-plans every step); recorded in the protocol as ``execute_steps``.
+
+    ``task_oracle``: a diagnostic: the true task, not the prototype's belief, routes the decoder (expert
+    queries, task heads; `maeact.modules.oracle`), so a task lost with it is not lost to task identification;
+    the accuracy and confusion matrix stay the prototype's own. Recorded in the protocol as ``task_oracle``.
 
     ``amp`` / ``channels_last``: bf16 autocast and channels-last at inference, true/false or ``auto``
     (`maeact.fastpath.resolve_inference_fast_path`: channels-last for image policies, bf16 for large images); what
@@ -89,6 +94,8 @@ def evaluate(
     tasks = list(tasks or recipe.data.tasks)
     for t in tasks:
         get_task(t)
+    if task_oracle:
+        oracle_check(recipe, tasks)
     modes = {"on": [True], "off": [False], "both": [True, False]}.get(temporal_ensemble)
     if modes is None:
         raise ValueError(f"--temporal-ensemble must be on|off|both, got {temporal_ensemble!r}")
@@ -106,6 +113,7 @@ def evaluate(
     seed_list = eval_seeds(seeds, seed_base)
     fast = inference_settings(recipe, amp, channels_last)
     execution = {True: {"ensemble_k": k}, False: {"execute_steps": execute_steps}}  # each mode's own setting
+    oracle = {"task_oracle": True} if task_oracle else {}  # reports without the diagnostic stay as they were
     jobs = []
     for task in tasks:
         size, shade = processor.render_settings(task)
@@ -115,7 +123,9 @@ def evaluate(
             for s in seed_list:
                 for i in range(episodes):
                     rec = te == modes[0] and s == seed_list[0] and i < record
-                    job = EpisodeJob(ckpt, task, s, i, te, tuple(size), shade, max_steps, rec, **fast, **execution[te])
+                    job = EpisodeJob(
+                        ckpt, task, s, i, te, tuple(size), shade, max_steps, rec, **fast, **execution[te], **oracle
+                    )
                     jobs.append(job)
     if shard is not None:
         index, count = shard
@@ -137,7 +147,7 @@ def evaluate(
     report = build_report(ckpt, payload, recipe, tasks, modes, seed_list, episodes, results, max_steps, sha)
     if kept:
         report["resumed_episodes"] = len(kept)
-    report["protocol"] |= fast | {"temporal_ensemble_k": k, "execute_steps": execute_steps or chunk}
+    report["protocol"] |= fast | {"temporal_ensemble_k": k, "execute_steps": execute_steps or chunk} | oracle
     del payload
     if shard is not None:
         report["shard"] = list(shard)
@@ -150,6 +160,21 @@ def evaluate(
     journal.close(remove=True)
     report["out"] = str(out)
     return report
+
+
+def oracle_check(recipe, tasks: Sequence[str]) -> None:
+    """One-line errors for a task oracle that could change nothing or has no true task to give."""
+    if not recipe.model.reads_task:
+        raise ValueError(
+            f"--task-oracle: {recipe.name} routes nothing by the task (positional queries, one shared head), so "
+            "the oracle would change nothing; use it on MAE-ACT / AE-ACT or task-head rows"
+        )
+    unknown = [t for t in tasks if t not in recipe.data.tasks]
+    if unknown:
+        raise ValueError(
+            f"--task-oracle: {', '.join(unknown)} is not one of the policy's tasks {list(recipe.data.tasks)}, so "
+            "there is no true task to route by"
+        )
 
 
 def _run(

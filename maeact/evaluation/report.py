@@ -215,7 +215,8 @@ def confusion_table(report: dict) -> str:
 
 def execution_note(report: dict) -> str:
     """Lines naming how chunks were executed where it is not ACT's way (empty otherwise, and for reports that
-    predate the options): the temporal ensemble's weight, and how much of each chunk is played without it."""
+    predate the options): the temporal ensemble's weight, how much of each chunk is played without it, and
+    whether a task oracle routed the decoder."""
     protocol = report.get("protocol", {})
     lines = []
     k = protocol.get("temporal_ensemble_k")
@@ -225,6 +226,11 @@ def execution_note(report: dict) -> str:
     steps, chunk = protocol.get("execute_steps"), report.get("recipe", {}).get("model", {}).get("chunk_size")
     if steps is not None and chunk is not None and steps != chunk:
         lines.append(f"w/o TE: {steps} steps of each {chunk}-step chunk played before the next query")
+    if protocol.get("task_oracle"):
+        lines.append(
+            "task oracle: the true task, not the prototype's belief, routed the expert queries and task "
+            "heads (a diagnostic); the prototype accuracy is still psi's own"
+        )
     return "\n\n".join(lines)
 
 

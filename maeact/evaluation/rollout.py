@@ -74,6 +74,8 @@ class EpisodeJob:
     """The temporal ensemble's weight exp(-k i) of its i-th oldest prediction (with ``temporal_ensemble``)."""
     execute_steps: int | None = None
     """Without the ensemble, steps of each chunk played before the next query (None: the whole chunk)."""
+    task_oracle: bool = False
+    """The true task routes the decoder instead of the prototype's belief (`maeact.modules.oracle`)."""
 
 
 @dataclass
@@ -149,13 +151,14 @@ class RolloutWorker:
         if job.record and not cameras:
             cameras = ("top",)
         env = self.env(job.task, cameras, job.render_size, job.shadows, job.max_steps)
-        deployed = DeployedPolicy(policy, recipe, processor, job.task, temporal_ensemble=job.temporal_ensemble,
-                                  ensemble_k=job.ensemble_k, execute_steps=job.execute_steps, amp=job.amp,
-                                  channels_last=job.channels_last)  # fmt: skip
-        start = start_objects(job.task, job.seed, job.episode)
-        td = env.reset(TensorDict({INIT_ENV_STATE_KEY: torch.as_tensor(start)}, []))
         tasks = list(recipe.data.tasks)
         true_task = tasks.index(job.task) if job.task in tasks else -1
+        deployed = DeployedPolicy(policy, recipe, processor, job.task, temporal_ensemble=job.temporal_ensemble,
+                                  ensemble_k=job.ensemble_k, execute_steps=job.execute_steps, amp=job.amp,
+                                  channels_last=job.channels_last,
+                                  task_oracle=true_task if job.task_oracle else None)  # fmt: skip
+        start = start_objects(job.task, job.seed, job.episode)
+        td = env.reset(TensorDict({INIT_ENV_STATE_KEY: torch.as_tensor(start)}, []))
         rewards: list[float] = []
         beliefs = [0] * len(tasks)  # per step, the task the prototype believes (accuracy = the true task's share)
         digest = hashlib.sha1()
