@@ -236,10 +236,12 @@ def record_episode(
     channels_last: bool | str = "auto",
     ensemble_k: float = ACT_ENSEMBLE_K,
     execute_steps: int | None = None,
+    task_oracle: bool = False,
 ) -> Path:
     """Re-run one episode of an eval.json (``episodes[k]``) with recording on: rollouts are deterministic, so it
     is the same episode, now in a Rerun recording at ``path`` (give the evaluation's ``amp`` / ``channels_last``
-    when they were not ``auto``, and its ``temporal_ensemble_k`` / ``execute_steps`` where they were not ACT's)."""
+    when they were not ``auto``, its ``temporal_ensemble_k`` / ``execute_steps`` where they were not ACT's, and
+    ``task_oracle`` where it was on)."""
     from maeact.checkpoint import read_checkpoint, recipe_from_dict
     from maeact.processor import PolicyProcessor
 
@@ -250,7 +252,8 @@ def record_episode(
                      tuple(size), shadows, max_steps, record=True,
                      **inference_settings(recipe, amp, channels_last),
                      **({"ensemble_k": ensemble_k} if episode["temporal_ensemble"]
-                        else {"execute_steps": execute_steps}))  # fmt: skip
+                        else {"execute_steps": execute_steps}),
+                     **({"task_oracle": True} if task_oracle else {}))  # fmt: skip
     result = _run([job], workers=1, progress=False)[0]
     if result.digest != episode["digest"]:
         raise RuntimeError(f"re-running episode {episode['episode']} of seed {episode['seed']} gave another "
