@@ -11,7 +11,7 @@ import torch
 from maeact.checkpoint import save_checkpoint
 from maeact.config import load_recipe
 from maeact.data.dataset import TaskDatasets
-from maeact.evaluation import EVAL_SEED_BASE, evaluate, results_table
+from maeact.evaluation import EVAL_SEED_BASE, evaluate, record_episode, results_table
 from maeact.modules import build_policy
 from maeact.recording import Recording
 
@@ -179,6 +179,10 @@ def test_eval_task_oracle_is_a_protocol_option(untrained_ckpt, tmp_path):
     assert sum(believed) == 2 * 12 and believed[0] > 0 and oracle["episodes"][0]["task_accuracy"] < 1.0
     assert "task oracle: the true task" in (tmp_path / "oracle" / "table.md").read_text()
     assert "task oracle" not in (tmp_path / "plain" / "table.md").read_text()
+    # re-run under the oracle: the same trajectory (digest-checked)
+    assert record_episode(untrained_ckpt, oracle["episodes"][1], tmp_path / "one.rrd", max_steps=12, task_oracle=True)
+    with pytest.raises(RuntimeError, match="gave another trajectory"):  # without it, another episode
+        record_episode(untrained_ckpt, oracle["episodes"][1], tmp_path / "two.rrd", max_steps=12)
     with pytest.raises(ValueError, match="stack_cube is not one of the policy's tasks"):
         evaluate(untrained_ckpt, tasks=["stack_cube"], task_oracle=True, progress=False)
 
