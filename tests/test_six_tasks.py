@@ -22,7 +22,8 @@ from maeact.processor import POSE_DIM, object_kinds
 from .conftest import TINY, TINY_MODEL
 
 SIX = list(TASKS)
-UNIFIED = ["mini/act_unified_six", "mini/mae_act_ukh_six", "mini/mae_act_u_six", "mini/act_unified_proto_six"]
+UNIFIED = ["mini/act_unified_six", "mini/mae_act_ukh_six", "mini/mae_act_u_six", "mini/act_unified_proto_six",
+           "mini/mae_act_ukh_detach_six", "mini/mae_act_ukh_objects_six"]  # fmt: skip
 SEPARATE = [f"mini/act_separate_{t}_six" for t in SIX]
 
 
@@ -94,7 +95,9 @@ def test_six_task_recipes_are_the_study_scale_on_the_registry(name):
     row = {"mini/act_unified_six": ("act_unified", "positional", "shared", False),
            "mini/mae_act_ukh_six": ("mae_act_ukh", "mixture", "task", True),
            "mini/mae_act_u_six": ("mae_act_u", "mixture", "shared", False),
-           "mini/act_unified_proto_six": ("act_unified", "positional", "shared", False)}.get(name)  # fmt: skip
+           "mini/act_unified_proto_six": ("act_unified", "positional", "shared", False),
+           "mini/mae_act_ukh_detach_six": ("mae_act_ukh", "mixture", "task", True),
+           "mini/mae_act_ukh_objects_six": ("mae_act_ukh", "mixture", "task", True)}.get(name)  # fmt: skip
     expected = row or ("act_separate", "positional", "shared", False)
     assert (r.paper_row, m.queries, m.heads, r.loss.latent) == expected
     assert m.has_prototype == (name != "mini/act_unified_six" and name in UNIFIED)
@@ -196,6 +199,35 @@ def test_detached_prototype_learns_from_the_memory_without_moving_the_encoder():
     torch.testing.assert_close(outputs[0], outputs[1])  # the same values: only the gradient's path differs
     with pytest.raises(ValueError, match="prototype_detach=true, but this model has no task prototype"):
         load_recipe("mini/act_unified_six", [*TINY_MODEL, "model.prototype_detach=true"])
+
+
+def test_object_prototype_reads_the_scene_and_never_the_encoder():
+    """``model.prototype_input=objects``: psi is an MLP on the object state alone; its CE trains only that MLP,
+    and it names the same task whatever the arms do."""
+    r = load_recipe("mini/mae_act_ukh_objects_six", TINY_MODEL)
+    n, b, s, d = len(SIX), 6, r.model.env_state_dim, r.model.hidden_dim
+    torch.manual_seed(0)
+    policy = build_policy(r.model)
+    assert dict(parameter_table(policy))["prototype"] == s * d + d + d * n + n
+    loss = build_loss(r.loss, policy, num_tasks=n)
+    batch = _synthetic_batch(r, b)
+    loss(batch.clone())["loss_prototype"].backward()
+    assert _moved(policy, "classifier") and not _moved(policy, "encoder")
+    policy.eval()
+    observation = batch.exclude("action", "action_is_pad", "task_id")
+    moved_arms = observation.clone()
+    moved_arms["observation", "qpos"] = torch.randn(b, 14)
+    with torch.no_grad():
+        probs, probs_moved = (policy(td)["task", "probs"] for td in (observation, moved_arms))
+        actions = [policy(td)["action_pred"] for td in (observation, moved_arms)]
+    torch.testing.assert_close(probs, probs_moved)  # the belief: the scene's, not the arms'
+    assert not torch.allclose(actions[0], actions[1])  # the actions still read the arms
+    with pytest.raises(ValueError, match="which an image policy does not have"):
+        load_recipe("mini/mae_act_ukh_objects_six", [*TINY_MODEL, "model.observation=images"])
+    with pytest.raises(ValueError, match="the objects input never touches the encoder"):
+        load_recipe("mini/mae_act_ukh_objects_six", [*TINY_MODEL, "model.prototype_detach=true"])
+    with pytest.raises(ValueError, match="prototype_input"):
+        load_recipe("mini/mae_act_ukh_six", [*TINY_MODEL, "model.prototype_input=scene"])
 
 
 @pytest.fixture(scope="module")

@@ -13,6 +13,7 @@ OBSERVATIONS = ("images", "state")
 QUERIES = ("positional", "expert", "mixture")
 HEADS = ("shared", "task")
 SELECTIONS = ("prototype", "teacher")
+PROTOTYPE_INPUTS = ("memory", "objects")
 BACKBONES = ("resnet18",)
 
 
@@ -93,6 +94,10 @@ class ModelConfig:
     trains the shared encoder) or ``true`` (psi's Linear learns from a detached copy of the encoder memory, so
     only the action losses shape the encoder; an ablation for the six-task finding that the CE on the encoder
     costs unified ACT its cube grasps)."""
+    prototype_input: str = "memory"
+    """What psi reads: ``memory`` (the mean-pooled encoder memory, the paper's Eq. 8) or ``objects`` (state-only:
+    the normalised object state with its presence flags, through its own two-layer MLP, so it never touches the
+    encoder; an ablation for the six-task finding that a detached psi names the task from the arms' motion)."""
     backbone: BackboneConfig = field(default_factory=BackboneConfig)
     """Image backbone settings."""
 
@@ -119,6 +124,17 @@ class ModelConfig:
             raise ValueError(
                 "model.prototype_detach=true, but this model has no task prototype: set model.prototype=true or use "
                 "expert queries / task heads, or leave model.prototype_detach false"
+            )
+        _one_of("prototype_input", self.prototype_input, PROTOTYPE_INPUTS)
+        if self.prototype_input == "objects" and self.observation != "state":
+            raise ValueError(
+                "model.prototype_input=objects reads the object state, which an image policy does not have: use "
+                "model.observation=state or leave model.prototype_input=memory"
+            )
+        if self.prototype_input == "objects" and self.prototype_detach:
+            raise ValueError(
+                "model.prototype_detach=true applies to the memory input; the objects input never touches the "
+                "encoder: leave model.prototype_detach false"
             )
         if self.prototype is False and self.reads_task:
             raise ValueError(

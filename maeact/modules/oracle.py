@@ -49,7 +49,7 @@ def with_task_oracle(policy: TensorDictSequential, task: int) -> TensorDictSeque
             "--task-oracle needs a policy whose decoder the task routes (expert queries or task heads); this one "
             "has none, so the oracle would change nothing"
         )
-    num_tasks = modules[at[0]].module.classifier.out_features
+    num_tasks = modules[at[0]].module.num_tasks
     if not 0 <= task < num_tasks:
         raise ValueError(f"task oracle: task index {task} is not one of the policy's {num_tasks} tasks")
     return TensorDictSequential(*modules[: at[0] + 1], TaskOracle(task), *modules[at[0] + 1 :])

@@ -30,7 +30,7 @@ from maeact.modules.config import ModelConfig
 from maeact.modules.cvae import LatentProjection, PosteriorEncoder
 from maeact.modules.embeddings import ExpertQueries, PositionalQueries
 from maeact.modules.heads import SharedHead, TaskHeads
-from maeact.modules.prototype import TaskPrototype
+from maeact.modules.prototype import ObjectPrototype, TaskPrototype
 from maeact.modules.tdmodule import PolicyModule
 from maeact.modules.transformer import EncoderInputs, TransformerDecoder, TransformerEncoder
 
@@ -88,7 +88,11 @@ def build_policy(cfg: ModelConfig | Any) -> TensorDictSequential:
         ),
         PolicyModule(TransformerEncoder(cfg.enc_layers, **layer), [ENC_TOKENS, ENC_POS], [MEMORY]),
     ]
-    if cfg.has_prototype:
+    if cfg.has_prototype and cfg.prototype_input == "objects":
+        assert cfg.env_state_dim is not None  # validated: state-only
+        prototype = ObjectPrototype(cfg.env_state_dim, dim, cfg.num_tasks)
+        modules.append(PolicyModule(prototype, [ENV_STATE], [TASK_LOGITS, TASK_PROBS]))
+    elif cfg.has_prototype:
         prototype = TaskPrototype(dim, cfg.num_tasks, detach=cfg.prototype_detach)
         modules.append(PolicyModule(prototype, [MEMORY], [TASK_LOGITS, TASK_PROBS]))
     if cfg.queries == "positional":
