@@ -16,6 +16,7 @@ from maeact.data.collect import collect
 from maeact.envs.tasks import TASKS, get_task
 from maeact.losses import build_loss
 from maeact.modules import build_policy
+from maeact.modules.oracle import with_task_oracle
 from maeact.modules.summary import parameter_table
 from maeact.processor import POSE_DIM, object_kinds
 
@@ -221,6 +222,10 @@ def test_object_prototype_reads_the_scene_and_never_the_encoder():
         probs, probs_moved = (policy(td)["task", "probs"] for td in (observation, moved_arms))
         actions = [policy(td)["action_pred"] for td in (observation, moved_arms)]
     torch.testing.assert_close(probs, probs_moved)  # the belief: the scene's, not the arms'
+    with torch.no_grad():  # the task oracle finds this prototype too, and routes past it
+        told = with_task_oracle(policy, 1)(observation.clone())
+    assert torch.equal(told["task", "probs"].argmax(-1), torch.ones(b, dtype=torch.long))
+    torch.testing.assert_close(told["task", "prototype_probs"], probs)
     assert not torch.allclose(actions[0], actions[1])  # the actions still read the arms
     with pytest.raises(ValueError, match="which an image policy does not have"):
         load_recipe("mini/mae_act_ukh_objects_six", [*TINY_MODEL, "model.observation=images"])

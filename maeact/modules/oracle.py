@@ -16,7 +16,6 @@ from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase, TensorDictSequential
 
 from maeact.keys import PROTOTYPE_PROBS, TASK_PROBS
-from maeact.modules.prototype import TaskPrototype
 
 
 class TaskOracle(TensorDictModuleBase):
@@ -42,7 +41,7 @@ def with_task_oracle(policy: TensorDictSequential, task: int) -> TensorDictSeque
     """``policy`` with a :class:`TaskOracle` for task index ``task`` right after its prototype (the modules
     are shared, not copied). Raises a one-line ``ValueError`` for a policy whose decoder no task routes."""
     modules = list(policy.module)
-    at = [i for i, m in enumerate(modules) if isinstance(getattr(m, "module", None), TaskPrototype)]
+    at = [i for i, m in enumerate(modules) if getattr(getattr(m, "module", None), "component", None) == "prototype"]
     readers = [m for m in modules[at[0] + 1 :] if TASK_PROBS in getattr(m, "in_keys", ())] if at else []
     if not readers:
         raise ValueError(

@@ -32,19 +32,21 @@ class TaskPrototype(nn.Module):
         return logits, logits.softmax(dim=-1)
 
 
-class ObjectPrototype(TaskPrototype):
+class ObjectPrototype(nn.Module):
     """psi(objects): the normalised object state -> Linear(S, D) -> ReLU -> Linear(D, N) -> logits, probs.
 
     Not the paper's psi (Eq. 8 reads the encoded features): ``model.prototype_input=objects``, state-only. Its
     cross-entropy trains only its own MLP, and what it reads is the scene, never the arms: a belief the policy's
-    own motion cannot confirm. The object slots and presence flags tell the six tasks apart before any arm moves
-    (which objects exist, and on which side they start). Reads ``("observation", "env_state")`` [B, S].
+    own motion cannot confirm. The object slots (and presence flags, with ``data.presence_flags``) tell the six
+    tasks apart before any arm moves: which objects exist (an absent one's slot is exactly zero) and on which side
+    they start. Reads ``("observation", "env_state")`` [B, S]. Writes what :class:`TaskPrototype` writes.
     """
 
+    component: ClassVar[str] = "prototype"
+
     def __init__(self, state_dim: int, dim: int, num_tasks: int) -> None:
-        nn.Module.__init__(self)
+        super().__init__()
         self.num_tasks = num_tasks
-        self.detach = False
         self.classifier = nn.Sequential(nn.Linear(state_dim, dim), nn.ReLU(), nn.Linear(dim, num_tasks))
 
     def forward(self, objects: Tensor) -> tuple[Tensor, Tensor]:
