@@ -18,7 +18,7 @@ quickstart: $(STAMP)
 	$(BIN)/maeact quickstart
 
 test: $(STAMP)
-	$(BIN)/python -m pytest tests
+	$(BIN)/python -m pytest tests -n auto --maxprocesses=4 --dist worksteal --durations=15
 
 lint: $(STAMP)
 	$(BIN)/ruff check .
