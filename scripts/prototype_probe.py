@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import json
+from itertools import groupby
 from pathlib import Path
 
 import numpy as np
@@ -75,12 +76,10 @@ def belief_runs(recording: str) -> dict:
             raise SystemExit(f"error: episode {episode} of {recording} has no task probabilities (no prototype)")
         names = list(probs)
         argmax = np.stack([probs[n] for n in names], axis=1).argmax(axis=1)
-        runs: list[list] = []
-        for step, believed in enumerate(argmax.tolist()):
-            if runs and runs[-1][0] == names[believed]:
-                runs[-1][2] = step
-            else:
-                runs.append([names[believed], step, step])
+        runs = []
+        for believed, steps in groupby(range(len(argmax)), key=lambda step: argmax[step]):
+            steps = list(steps)
+            runs.append([names[believed], steps[0], steps[-1]])
         episodes[str(episode)] = {"step0": {n: round(float(probs[n][0]), 3) for n in names}, "runs": runs}
     return {"recording": recording, "episodes": episodes}
 

@@ -96,8 +96,9 @@ class ModelConfig:
     costs unified ACT its cube grasps)."""
     prototype_input: str = "memory"
     """What psi reads: ``memory`` (the mean-pooled encoder memory, the paper's Eq. 8) or ``objects`` (state-only:
-    the normalised object state with its presence flags, through its own two-layer MLP, so it never touches the
-    encoder; an ablation for the six-task finding that a detached psi names the task from the arms' motion)."""
+    the normalised object state, with presence flags where ``data.presence_flags``, through its own two-layer MLP,
+    so it never touches the encoder; an ablation for the six-task finding that a detached psi names the task from
+    the arms' motion)."""
     backbone: BackboneConfig = field(default_factory=BackboneConfig)
     """Image backbone settings."""
 
