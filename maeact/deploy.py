@@ -91,10 +91,13 @@ class DeployedPolicy:
         self.env_task = env_task
         self.device = next(policy.parameters()).device
         self.belief = 0
+        self.start_state: torch.Tensor | None = None
+        """The env's object state at the episode's first step (the start scene ``prototype_input=start`` reads)."""
 
     def reset(self) -> None:
         self.executor.reset()
         self.belief = 0
+        self.start_state = None
 
     def policy_input(self, env_td: TensorDictBase) -> TensorDict:
         """[1]-batched policy observation from an (unbatched) env tensordict, for the current belief.
@@ -114,7 +117,8 @@ class DeployedPolicy:
         return td
 
     def _observation(self, env_td: TensorDictBase) -> TensorDict:
-        td = self.processor.observation_for(env_td["observation"], self.env_task, self.belief).to(self.device)
+        obs = env_td["observation"]
+        td = self.processor.observation_for(obs, self.env_task, self.belief, self.start_state).to(self.device)
         return images_channels_last(td) if self.channels_last else td
 
     @torch.no_grad()
@@ -122,6 +126,8 @@ class DeployedPolicy:
         """Raw 14-D joint targets for the current observation."""
         if first:
             self.belief = 0
+            observation = env_td["observation"]
+            self.start_state = observation["env_state"].clone() if "env_state" in observation else None
         td = self.policy_input(env_td)
         td["is_init"] = torch.tensor([[first]], device=self.device)
         action = self.executor(td)[ACTION]  # [1, 14] normalised

@@ -11,6 +11,9 @@ QPOS = (OBSERVATION, "qpos")
 """[B, 14] float32, normalised."""
 ENV_STATE = (OBSERVATION, "env_state")
 """[B, S] normalised object state in the slot layout (state-only policies)."""
+ENV_STATE_START = (OBSERVATION, "env_state_start")
+"""[B, S] the same for the episode's first observation: the start scene, which names every task before an arm
+moves (read only by ``model.prototype_input=start``)."""
 ACTION = "action"
 """[B, C, 14] normalised target chunk (training) / [B, 14] executed action (env)."""
 ACTION_IS_PAD = "action_is_pad"

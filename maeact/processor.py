@@ -130,6 +130,7 @@ class PolicyProcessor:
             obs["images"] = raw["images"]
         else:
             obs["env_state"] = self.normalize_env_state(raw["env_state"], task_id)
+            obs["env_state_start"] = self.normalize_env_state(raw["env_state_start"], task_id)
         return TensorDict(
             {
                 "observation": obs,
@@ -141,12 +142,15 @@ class PolicyProcessor:
         )
 
     # -- deployment --------------------------------------------------------------------------------------------
-    def observation_for(self, env_obs: TensorDictBase, env_task: str, belief: int = 0) -> TensorDict:
+    def observation_for(
+        self, env_obs: TensorDictBase, env_task: str, belief: int = 0, start_state: Tensor | None = None
+    ) -> TensorDict:
         """[1]-batched policy observation from an (unbatched) env observation of task ``env_task``.
 
         ``belief`` is the task whose statistics normalise qpos when they are per task (the policy's own
         belief; see :attr:`needs_belief`). ``env_task`` only says where the env's objects go in the slot layout
-        (the simulator's object state has no slots): the policy never sees it as a label.
+        (the simulator's object state has no slots): the policy never sees it as a label. ``start_state`` is the
+        env's object state at the episode's first step (None: this observation is the first).
         """
         task = torch.tensor(belief)
         out: dict = {"qpos": self.normalize_qpos(env_obs["qpos"].float(), task)}
@@ -158,12 +162,18 @@ class PolicyProcessor:
                     f"a state-only policy trained on {self.tasks} cannot run {env_task!r}: its object slots "
                     "exist only for the training tasks"
                 )
-            slots, owned = self._slots
             index = self.tasks.index(env_task)
-            state = torch.zeros(owned.shape[1])
-            state[slots[index]] = env_obs["env_state"].float()
-            out["env_state"] = self.normalize_env_state(state, torch.tensor(index))
+            current = env_obs["env_state"]
+            out["env_state"] = self._object_state(current, index)
+            out["env_state_start"] = self._object_state(current if start_state is None else start_state, index)
         return TensorDict({"observation": out}, batch_size=[]).unsqueeze(0)
+
+    def _object_state(self, env_state: Tensor, task_index: int) -> Tensor:
+        """The simulator's object state of a training task -> its slots in the layout, normalised."""
+        slots, owned = self._slots
+        state = torch.zeros(owned.shape[1])
+        state[slots[task_index]] = env_state.float()
+        return self.normalize_env_state(state, torch.tensor(task_index))
 
     def action(self, action: Tensor, belief: int) -> Tensor:
         """Policy actions [B, ..., 14] -> raw joint targets, with the believed task's statistics."""

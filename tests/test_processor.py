@@ -129,3 +129,38 @@ def test_per_task_statistics_follow_the_policys_belief_at_deployment(tiny_datase
     )
     torch.testing.assert_close(processor.normalize_action(action[None], torch.tensor([belief])),
                                deployed.tap.last["action_pred"][:, 0], atol=1e-5, rtol=1e-5)  # fmt: skip
+
+
+def test_the_start_scene_is_the_episodes_first_object_state(tiny_dataset_root, tmp_path):
+    """Every cached row carries its episode's first object state; training and deployment normalise it alike,
+    and a deployed policy keeps the first observation's for the whole episode (``model.prototype_input=start``)."""
+    from maeact.deploy import DeployedPolicy
+    from maeact.modules import build_policy
+
+    ds = _data(tiny_dataset_root, tmp_path, "model.prototype_input=start")
+    for rows in ds.rows["train"] + ds.rows["val"]:
+        for episode in rows["episode"].unique():
+            ep = rows[rows["episode"] == episode]
+            first = ep[ep["step"] == 0]["env_state"]
+            assert first.shape[0] == 1 and torch.equal(ep["env_state_start"], first.expand_as(ep["env_state"]))
+    batch = ds.processor.training_batch(ds.rows["train"][1][5:6])
+    torch.testing.assert_close(
+        batch["observation", "env_state_start"],
+        ds.processor.training_batch(ds.rows["train"][1][:1])["observation", "env_state"],
+    )
+    recipe = load_recipe(None, ["data.tasks=[transfer_cube,insertion]", "model.observation=state",
+                                "model.queries=mixture", "model.prototype_input=start", "model.chunk_size=10",
+                                "model.hidden_dim=32", "model.ff_dim=64"])  # fmt: skip
+    deployed = DeployedPolicy(build_policy(recipe.model).eval(), recipe, ds.processor, "insertion",
+                              temporal_ensemble=True)  # fmt: skip
+    env = AlohaEnv("insertion", cameras=(), max_steps=3)
+    td = env.reset()
+    start = deployed.policy_input(td)["observation", "env_state"]  # before the first step: the start itself
+    td["action"] = deployed.act(td, first=True)
+    td = env.step(td)["next"]
+    td["observation", "env_state"] = td["observation", "env_state"] + 0.05  # the objects have moved
+    later = deployed.policy_input(td)["observation"]
+    torch.testing.assert_close(later["env_state_start"], start)
+    assert not torch.allclose(later["env_state"], start)
+    deployed.reset()  # a new episode forgets the old start
+    torch.testing.assert_close(deployed.policy_input(td)["observation", "env_state_start"], later["env_state"])

@@ -24,7 +24,7 @@ from .conftest import TINY, TINY_MODEL
 
 SIX = list(TASKS)
 UNIFIED = ["mini/act_unified_six", "mini/mae_act_ukh_six", "mini/mae_act_u_six", "mini/act_unified_proto_six",
-           "mini/mae_act_ukh_detach_six", "mini/mae_act_ukh_objects_six"]  # fmt: skip
+           "mini/mae_act_ukh_detach_six", "mini/mae_act_ukh_objects_six", "mini/mae_act_ukh_start_six"]  # fmt: skip
 SEPARATE = [f"mini/act_separate_{t}_six" for t in SIX]
 
 
@@ -98,7 +98,8 @@ def test_six_task_recipes_are_the_study_scale_on_the_registry(name):
            "mini/mae_act_u_six": ("mae_act_u", "mixture", "shared", False),
            "mini/act_unified_proto_six": ("act_unified", "positional", "shared", False),
            "mini/mae_act_ukh_detach_six": ("mae_act_ukh", "mixture", "task", True),
-           "mini/mae_act_ukh_objects_six": ("mae_act_ukh", "mixture", "task", True)}.get(name)  # fmt: skip
+           "mini/mae_act_ukh_objects_six": ("mae_act_ukh", "mixture", "task", True),
+           "mini/mae_act_ukh_start_six": ("mae_act_ukh", "mixture", "task", True)}.get(name)  # fmt: skip
     expected = row or ("act_separate", "positional", "shared", False)
     assert (r.paper_row, m.queries, m.heads, r.loss.latent) == expected
     assert m.has_prototype == (name != "mini/act_unified_six" and name in UNIFIED)
@@ -121,7 +122,11 @@ def _synthetic_batch(recipe, b: int, is_pad: torch.Tensor | None = None) -> Tens
     chunk = recipe.model.chunk_size
     return TensorDict(
         {
-            "observation": {"qpos": torch.randn(b, 14), "env_state": torch.randn(b, recipe.model.env_state_dim)},
+            "observation": {
+                "qpos": torch.randn(b, 14),
+                "env_state": torch.randn(b, recipe.model.env_state_dim),
+                "env_state_start": torch.randn(b, recipe.model.env_state_dim),
+            },
             "action": torch.randn(b, chunk, 14),
             "action_is_pad": torch.zeros(b, chunk, dtype=torch.bool) if is_pad is None else is_pad,
             "task_id": torch.arange(b) % len(SIX),
@@ -235,6 +240,35 @@ def test_object_prototype_reads_the_scene_and_never_the_encoder():
         load_recipe("mini/mae_act_ukh_six", [*TINY_MODEL, "model.prototype_input=scene"])
 
 
+def test_start_prototype_reads_the_first_scene_only():
+    """``model.prototype_input=start``: psi is the object MLP on the episode's first object state; what the
+    objects or the arms do later never moves the belief, and its CE trains only that MLP."""
+    r = load_recipe("mini/mae_act_ukh_start_six", TINY_MODEL)
+    n, b, s, d = len(SIX), 6, r.model.env_state_dim, r.model.hidden_dim
+    torch.manual_seed(0)
+    policy = build_policy(r.model)
+    assert dict(parameter_table(policy))["prototype"] == s * d + d + d * n + n
+    loss = build_loss(r.loss, policy, num_tasks=n)
+    batch = _synthetic_batch(r, b)
+    loss(batch.clone())["loss_prototype"].backward()
+    assert _moved(policy, "classifier") and not _moved(policy, "encoder")
+    policy.eval()
+    observation = batch.exclude("action", "action_is_pad", "task_id")
+    later = observation.clone()  # the same episode later on: the arms and the objects have moved
+    later["observation", "qpos"] = torch.randn(b, 14)
+    later["observation", "env_state"] = torch.randn(b, s)
+    other_start = observation.clone()
+    other_start["observation", "env_state_start"] = torch.randn(b, s)
+    with torch.no_grad():
+        probs, probs_later, probs_other = (policy(td)["task", "probs"] for td in (observation, later, other_start))
+    torch.testing.assert_close(probs, probs_later)  # one belief per episode
+    assert not torch.allclose(probs, probs_other)  # and it is the start scene's
+    with pytest.raises(ValueError, match="prototype_input=start reads the object state"):
+        load_recipe("mini/mae_act_ukh_start_six", [*TINY_MODEL, "model.observation=images"])
+    with pytest.raises(ValueError, match="the start input never touches the encoder"):
+        load_recipe("mini/mae_act_ukh_start_six", [*TINY_MODEL, "model.prototype_detach=true"])
+
+
 @pytest.fixture(scope="module")
 def six_task_root(tiny_dataset_root, tmp_path_factory):
     """Two tiny scripted episodes of every task: the conftest's two, plus the four new ones (no cameras)."""
@@ -248,12 +282,14 @@ def six_task_root(tiny_dataset_root, tmp_path_factory):
     return root
 
 
-def test_six_task_mae_act_trains_and_evaluates(six_task_root, tmp_path):
-    """A few steps of the six-task recipe, then its evaluation on every task, with the 6 x 6 confusion."""
+@pytest.mark.parametrize("name", ["mini/mae_act_ukh_six", "mini/mae_act_ukh_start_six"])
+def test_six_task_mae_act_trains_and_evaluates(six_task_root, tmp_path, name):
+    """A few steps of the six-task recipe, then its evaluation on every task, with the 6 x 6 confusion; the
+    start-scene prototype holds one belief for the whole episode."""
     from maeact.evaluation import evaluate
     from maeact.training import train
 
-    recipe = load_recipe("mini/mae_act_ukh_six", [f"data.root={six_task_root}", f"data.cache_dir={tmp_path / 'c'}",
+    recipe = load_recipe(name, [f"data.root={six_task_root}", f"data.cache_dir={tmp_path / 'c'}",
                                                   *TINY_MODEL, "train.steps=2", "train.eval_every=0",
                                                   "train.val_every=2", "train.ckpt_every=2", "train.warmup_steps=1",
                                                   "train.device=cpu", f"out={tmp_path / 'run'}"])  # fmt: skip
@@ -267,3 +303,5 @@ def test_six_task_mae_act_trains_and_evaluates(six_task_root, tmp_path):
     table = (tmp_path / "eval" / "table.md").read_text().splitlines()
     assert all(f"{get_task(t).label} w/ TE Success" in table[0] for t in SIX)
     assert "| true / believed | " + " | ".join(get_task(t).label for t in SIX) + " | steps |" in table
+    if recipe.model.prototype_input == "start":
+        assert all(sorted(ep["beliefs"])[:-1] == [0] * (len(SIX) - 1) for ep in report["episodes"])

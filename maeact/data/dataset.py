@@ -1,8 +1,9 @@
 """Episodes -> memmapped TensorDict cache -> per-task replay buffers -> balanced, normalised training batches.
 
 The cache is built once per (source files, cameras, image size, chunk size, split) and reused: every step of
-every episode becomes a row holding its uint8 images (optionally resized), raw qpos / object state, the raw
-action chunk of length C with its pad mask, and the task id. Rows are grouped by task and split, so each
+every episode becomes a row holding its uint8 images (optionally resized), raw qpos / object state (and the
+object state of the episode's first step, the start scene), the raw action chunk of length C with its pad mask,
+and the task id. Rows are grouped by task and split, so each
 task's training rows are one contiguous memmap that a `TensorStorage` samples from directly: nothing is
 decoded per sample and no HDF5 file is opened in the training loop. Normalisation is applied per batch.
 """
@@ -33,6 +34,9 @@ from maeact.processor import DEFAULT_RENDER, PolicyProcessor, object_slots, resi
 
 log = logging.getLogger(__name__)
 SPLITS = ("train", "val")
+CACHE_LAYOUT = 2
+"""The cached row's fields; part of the cache key, so a cache written before a field was added is rebuilt
+(2: ``env_state_start``)."""
 
 
 @dataclass(frozen=True)
@@ -172,7 +176,7 @@ def _cache_key(sources: list[SourceEpisodes], cameras, size, chunk: int) -> str:
             for p in getattr(s, split):
                 st = p.stat()
                 files.append([s.task, split, str(p.resolve()), st.st_size, st.st_mtime_ns])
-    blob = json.dumps([files, cameras, size, chunk, maeact.__version__], sort_keys=True)
+    blob = json.dumps([files, cameras, size, chunk, maeact.__version__, CACHE_LAYOUT], sort_keys=True)
     return hashlib.sha1(blob.encode()).hexdigest()[:16]
 
 
@@ -189,6 +193,7 @@ def _episode_rows(path: Path, task_id: int, episode: int, slots, cameras, size, 
         {
             "qpos": torch.from_numpy(ep.qpos),
             "env_state": env_state,
+            "env_state_start": env_state[:1].expand(t, -1).clone(),
             "action": chunks,
             "action_is_pad": pad,
             "step_action": action,

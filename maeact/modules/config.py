@@ -13,7 +13,7 @@ OBSERVATIONS = ("images", "state")
 QUERIES = ("positional", "expert", "mixture")
 HEADS = ("shared", "task")
 SELECTIONS = ("prototype", "teacher")
-PROTOTYPE_INPUTS = ("memory", "objects")
+PROTOTYPE_INPUTS = ("memory", "objects", "start")
 BACKBONES = ("resnet18",)
 
 
@@ -95,10 +95,12 @@ class ModelConfig:
     only the action losses shape the encoder; an ablation for the six-task finding that the CE on the encoder
     costs unified ACT its cube grasps)."""
     prototype_input: str = "memory"
-    """What psi reads: ``memory`` (the mean-pooled encoder memory, the paper's Eq. 8) or ``objects`` (state-only:
+    """What psi reads: ``memory`` (the mean-pooled encoder memory, the paper's Eq. 8), ``objects`` (state-only:
     the normalised object state, with presence flags where ``data.presence_flags``, through its own two-layer MLP,
     so it never touches the encoder; an ablation for the six-task finding that a detached psi names the task from
-    the arms' motion)."""
+    the arms' motion) or ``start`` (the same MLP on the object state of the episode's FIRST observation: one belief
+    per episode, fixed before an arm moves; for the finding that the current object state cannot tell transfer
+    cube from its mirror once the cube is handed over at the centre)."""
     backbone: BackboneConfig = field(default_factory=BackboneConfig)
     """Image backbone settings."""
 
@@ -127,15 +129,15 @@ class ModelConfig:
                 "expert queries / task heads, or leave model.prototype_detach false"
             )
         _one_of("prototype_input", self.prototype_input, PROTOTYPE_INPUTS)
-        if self.prototype_input == "objects" and self.observation != "state":
+        if self.prototype_input != "memory" and self.observation != "state":
             raise ValueError(
-                "model.prototype_input=objects reads the object state, which an image policy does not have: use "
-                "model.observation=state or leave model.prototype_input=memory"
+                f"model.prototype_input={self.prototype_input} reads the object state, which an image policy does "
+                "not have: use model.observation=state or leave model.prototype_input=memory"
             )
-        if self.prototype_input == "objects" and self.prototype_detach:
+        if self.prototype_input != "memory" and self.prototype_detach:
             raise ValueError(
-                "model.prototype_detach=true applies to the memory input; the objects input never touches the "
-                "encoder: leave model.prototype_detach false"
+                f"model.prototype_detach=true applies to the memory input; the {self.prototype_input} input never "
+                "touches the encoder: leave model.prototype_detach false"
             )
         if self.prototype is False and self.reads_task:
             raise ValueError(

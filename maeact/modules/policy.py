@@ -16,6 +16,7 @@ from maeact.keys import (
     ACTION_IS_PAD,
     ACTION_PRED,
     ENV_STATE,
+    ENV_STATE_START,
     LOGVAR,
     MU,
     QPOS,
@@ -88,10 +89,11 @@ def build_policy(cfg: ModelConfig | Any) -> TensorDictSequential:
         ),
         PolicyModule(TransformerEncoder(cfg.enc_layers, **layer), [ENC_TOKENS, ENC_POS], [MEMORY]),
     ]
-    if cfg.has_prototype and cfg.prototype_input == "objects":
+    if cfg.has_prototype and cfg.prototype_input != "memory":
         assert cfg.env_state_dim is not None  # validated: state-only
         prototype = ObjectPrototype(cfg.env_state_dim, dim, cfg.num_tasks)
-        modules.append(PolicyModule(prototype, [ENV_STATE], [TASK_LOGITS, TASK_PROBS]))
+        scene = ENV_STATE_START if cfg.prototype_input == "start" else ENV_STATE
+        modules.append(PolicyModule(prototype, [scene], [TASK_LOGITS, TASK_PROBS]))
     elif cfg.has_prototype:
         prototype = TaskPrototype(dim, cfg.num_tasks, detach=cfg.prototype_detach)
         modules.append(PolicyModule(prototype, [MEMORY], [TASK_LOGITS, TASK_PROBS]))

@@ -39,7 +39,9 @@ class ObjectPrototype(nn.Module):
     cross-entropy trains only its own MLP, and what it reads is the scene, never the arms: a belief the policy's
     own motion cannot confirm. The object slots (and presence flags, with ``data.presence_flags``) tell the six
     tasks apart before any arm moves: which objects exist (an absent one's slot is exactly zero) and on which side
-    they start. Reads ``("observation", "env_state")`` [B, S]. Writes what :class:`TaskPrototype` writes.
+    they start. Reads ``("observation", "env_state")`` [B, S], or with ``model.prototype_input=start``
+    ``("observation", "env_state_start")``, the episode's first object state (the belief is then fixed for the
+    episode). Writes what :class:`TaskPrototype` writes.
     """
 
     component: ClassVar[str] = "prototype"
