@@ -3,9 +3,9 @@
 The cache is built once per (source files, cameras, image size, chunk size, split) and reused: every step of
 every episode becomes a row holding its uint8 images (optionally resized), raw qpos / object state (and the
 object state of the episode's first step, the start scene), the raw action chunk of length C with its pad mask,
-and the task id. Rows are grouped by task and split, so each
-task's training rows are one contiguous memmap that a `TensorStorage` samples from directly: nothing is
-decoded per sample and no HDF5 file is opened in the training loop. Normalisation is applied per batch.
+and the task id. Rows are grouped by task and split, so each task's training rows are one contiguous memmap
+that a `TensorStorage` samples from directly: nothing is decoded per sample and no HDF5 file is opened in the
+training loop. Normalisation is applied per batch.
 """
 
 from __future__ import annotations
