@@ -7,7 +7,7 @@ import torch
 from maeact.config import load_recipe
 from maeact.data.dataset import TaskDatasets
 from maeact.envs.aloha import AlohaEnv
-from maeact.processor import PolicyProcessor
+from maeact.processor import POSE_DIM, PolicyProcessor
 
 
 def _data(root, tmp_path, *overrides):
@@ -164,3 +164,15 @@ def test_the_start_scene_is_the_episodes_first_object_state(tiny_dataset_root, t
     assert not torch.allclose(later["env_state"], start)
     deployed.reset()  # a new episode forgets the old start
     torch.testing.assert_close(deployed.policy_input(td)["observation", "env_state_start"], later["env_state"])
+
+
+def test_the_start_scene_carries_the_presence_flags(tiny_dataset_root, tmp_path):
+    """With ``data.presence_flags`` the start scene says which objects exist, as the current state does: an
+    absent object's zeros are no longer the same input as that object at its mean pose."""
+    ds = _data(tiny_dataset_root, tmp_path, "model.prototype_input=start", "data.presence_flags=true")
+    for task, rows in enumerate(ds.rows["train"]):
+        batch = ds.processor.training_batch(rows[:4])
+        start, current = batch["observation", "env_state_start"], batch["observation", "env_state"]
+        assert start.shape == current.shape
+        flags = ds.processor.stats.env_state_owned[task][::POSE_DIM].float()
+        assert torch.equal(start[:, -flags.numel() :], flags.expand(4, -1))

@@ -24,7 +24,8 @@ from .conftest import TINY, TINY_MODEL
 
 SIX = list(TASKS)
 UNIFIED = ["mini/act_unified_six", "mini/mae_act_ukh_six", "mini/mae_act_u_six", "mini/act_unified_proto_six",
-           "mini/mae_act_ukh_detach_six", "mini/mae_act_ukh_objects_six", "mini/mae_act_ukh_start_six"]  # fmt: skip
+           "mini/mae_act_ukh_detach_six", "mini/mae_act_ukh_objects_six", "mini/mae_act_ukh_start_six",
+           "mini/mae_act_ukh_start_presence_six"]  # fmt: skip
 SEPARATE = [f"mini/act_separate_{t}_six" for t in SIX]
 
 
@@ -91,7 +92,9 @@ def test_six_task_recipes_are_the_study_scale_on_the_registry(name):
     assert (m.observation, m.hidden_dim, m.ff_dim, m.enc_layers, m.cvae_layers, m.chunk_size) == (
         "state", 256, 1024, 2, 2, 100
     )  # fmt: skip
-    assert m.env_state_dim == POSE_DIM * len(object_kinds(r.data.tasks))
+    kinds = len(object_kinds(r.data.tasks))
+    assert m.env_state_dim == POSE_DIM * kinds + (kinds if r.data.presence_flags else 0)
+    assert r.data.presence_flags == name.endswith("_presence_six")
     assert (t.lr_schedule, t.ema, t.eval_every, t.steps, t.batch_size, t.lr) == ("cosine", 0.998, 500, 3000, 8, 1e-4)
     row = {"mini/act_unified_six": ("act_unified", "positional", "shared", False),
            "mini/mae_act_ukh_six": ("mae_act_ukh", "mixture", "task", True),
@@ -99,7 +102,8 @@ def test_six_task_recipes_are_the_study_scale_on_the_registry(name):
            "mini/act_unified_proto_six": ("act_unified", "positional", "shared", False),
            "mini/mae_act_ukh_detach_six": ("mae_act_ukh", "mixture", "task", True),
            "mini/mae_act_ukh_objects_six": ("mae_act_ukh", "mixture", "task", True),
-           "mini/mae_act_ukh_start_six": ("mae_act_ukh", "mixture", "task", True)}.get(name)  # fmt: skip
+           "mini/mae_act_ukh_start_six": ("mae_act_ukh", "mixture", "task", True),
+           "mini/mae_act_ukh_start_presence_six": ("mae_act_ukh", "mixture", "task", True)}.get(name)  # fmt: skip
     expected = row or ("act_separate", "positional", "shared", False)
     assert (r.paper_row, m.queries, m.heads, r.loss.latent) == expected
     assert m.has_prototype == (name != "mini/act_unified_six" and name in UNIFIED)
