@@ -58,7 +58,8 @@ figures() {
     --compare mae_act_ukh_six mae_act_ukh_detach_six --compare act_separate_six mae_act_ukh_detach_six \
     --compare mae_act_ukh_detach_six mae_act_ukh_objects_six --compare act_separate_six mae_act_ukh_objects_six \
     --compare mae_act_ukh_objects_six mae_act_ukh_start_six --compare mae_act_ukh_detach_six mae_act_ukh_start_six \
-    --compare act_separate_six mae_act_ukh_start_six
+    --compare act_separate_six mae_act_ukh_start_six --compare mae_act_ukh_start_six mae_act_ukh_start_presence_six \
+    --compare mae_act_ukh_detach_six mae_act_ukh_start_presence_six --compare act_separate_six mae_act_ukh_start_presence_six
   local report
   for report in "$OUT"/*/seed*/eval.json; do  # the prototype's confusion, for the rows that have a prototype
     if $BIN/python -c "import json, sys; sys.exit('confusion' not in json.load(open(sys.argv[1])))" "$report"; then
