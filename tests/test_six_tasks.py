@@ -211,11 +211,10 @@ def test_detached_prototype_learns_from_the_memory_without_moving_the_encoder():
         load_recipe("mini/act_unified_six", [*TINY_MODEL, "model.prototype_detach=true"])
 
 
-def test_object_prototype_reads_the_scene_and_never_the_encoder():
-    """``model.prototype_input=objects``: psi is an MLP on the object state alone; its CE trains only that MLP,
-    and it names the same task whatever the arms do."""
-    r = load_recipe("mini/mae_act_ukh_objects_six", TINY_MODEL)
-    n, b, s, d = len(SIX), 6, r.model.env_state_dim, r.model.hidden_dim
+def _object_mlp_prototype(r, b: int = 6):
+    """A policy whose prototype is the two-layer object MLP: its size, one CE step that moves only that MLP, and
+    a batch of observations for the belief checks."""
+    n, s, d = len(SIX), r.model.env_state_dim, r.model.hidden_dim
     torch.manual_seed(0)
     policy = build_policy(r.model)
     assert dict(parameter_table(policy))["prototype"] == s * d + d + d * n + n
@@ -223,8 +222,15 @@ def test_object_prototype_reads_the_scene_and_never_the_encoder():
     batch = _synthetic_batch(r, b)
     loss(batch.clone())["loss_prototype"].backward()
     assert _moved(policy, "classifier") and not _moved(policy, "encoder")
-    policy.eval()
-    observation = batch.exclude("action", "action_is_pad", "task_id")
+    return policy.eval(), batch.exclude("action", "action_is_pad", "task_id")
+
+
+def test_object_prototype_reads_the_scene_and_never_the_encoder():
+    """``model.prototype_input=objects``: psi is an MLP on the object state alone; its CE trains only that MLP,
+    and it names the same task whatever the arms do."""
+    r = load_recipe("mini/mae_act_ukh_objects_six", TINY_MODEL)
+    b = 6
+    policy, observation = _object_mlp_prototype(r, b)
     moved_arms = observation.clone()
     moved_arms["observation", "qpos"] = torch.randn(b, 14)
     with torch.no_grad():
@@ -248,16 +254,8 @@ def test_start_prototype_reads_the_first_scene_only():
     """``model.prototype_input=start``: psi is the object MLP on the episode's first object state; what the
     objects or the arms do later never moves the belief, and its CE trains only that MLP."""
     r = load_recipe("mini/mae_act_ukh_start_six", TINY_MODEL)
-    n, b, s, d = len(SIX), 6, r.model.env_state_dim, r.model.hidden_dim
-    torch.manual_seed(0)
-    policy = build_policy(r.model)
-    assert dict(parameter_table(policy))["prototype"] == s * d + d + d * n + n
-    loss = build_loss(r.loss, policy, num_tasks=n)
-    batch = _synthetic_batch(r, b)
-    loss(batch.clone())["loss_prototype"].backward()
-    assert _moved(policy, "classifier") and not _moved(policy, "encoder")
-    policy.eval()
-    observation = batch.exclude("action", "action_is_pad", "task_id")
+    b, s = 6, r.model.env_state_dim
+    policy, observation = _object_mlp_prototype(r, b)
     later = observation.clone()  # the same episode later on: the arms and the objects have moved
     later["observation", "qpos"] = torch.randn(b, 14)
     later["observation", "env_state"] = torch.randn(b, s)
