@@ -125,6 +125,11 @@ class TrainConfig:
     num_threads: int | None = None
     """torch CPU threads (null: torch's default); also the selection rollouts' worker processes (one thread each;
     null: one, on the main process)."""
+    deterministic: bool = True
+    """torch's deterministic algorithms for the training process, so that two runs from one seed, and a killed
+    run resumed, agree bit for bit at any thread count: on the CPU some kernels (``index_put_`` with
+    ``accumulate=True``) sum in thread order above one thread, and two-thread runs parted in the 7th digit by
+    step ~7. Measured cost at two threads: none within noise (README, Determinism)."""
 
 
 @dataclass

@@ -17,8 +17,10 @@ from maeact.checkpoint import CheckpointError, read_checkpoint
 from maeact.cli import run_train_cli
 from maeact.config import RecipeConfig, RecipeError, load_recipe
 from maeact.fastpath import cpu_has_native_bf16, resolve_amp
+from maeact.modules.heads import TaskHeads
 from maeact.training import DistContext, RunFolderError, total_steps, train
 from maeact.training.hooks import truncate_scalars
+from maeact.training.loop import set_determinism
 
 from .conftest import TINY_MAE_ACT
 
@@ -88,6 +90,49 @@ def test_resume_equals_uninterrupted_run(tiny_dataset_root, cache_dir, tmp_path)
     recorded = (split / "config.yaml").read_text().replace(str(split), str(whole))
     assert recorded == (whole / "config.yaml").read_text()
     assert load_recipe(split / "config.yaml").resume is False
+
+
+def test_training_sets_torchs_deterministic_mode_as_configured(tiny_dataset_root, cache_dir, tmp_path):
+    try:
+        train(tiny(tiny_dataset_root, cache_dir, tmp_path / "off", "train.steps=1", "train.deterministic=false"),
+              progress=False)  # fmt: skip
+        assert not torch.are_deterministic_algorithms_enabled()
+        train(tiny(tiny_dataset_root, cache_dir, tmp_path / "on", "train.steps=1"), progress=False)
+        assert torch.are_deterministic_algorithms_enabled()  # the default
+    finally:
+        set_determinism(True, torch.device("cpu"))
+
+
+def test_task_head_gradients_repeat_bit_for_bit_at_two_threads():
+    """The task heads' per-sample weight lookup (backward: ``index_put_`` with ``accumulate``) sums in thread
+    order above one thread, which is what made two-thread runs from one seed part; deterministic mode fixes
+    the order. At the six-task size (6 heads, D 256, batch 48)."""
+    heads = TaskHeads(256, 14, 6).train()
+    g = torch.Generator().manual_seed(0)
+    hidden, upstream = torch.randn(48, 4, 256, generator=g), torch.randn(48, 4, 14, generator=g)
+    probs = torch.nn.functional.one_hot(torch.arange(48) % 6, 6).float()
+
+    def distinct_gradients(repeats: int = 12) -> int:
+        seen = set()
+        for _ in range(repeats):
+            heads.zero_grad()
+            action, _ = heads(hidden, probs)
+            (action * upstream).sum().backward()
+            seen.add(torch.cat([p.grad.flatten() for p in heads.action_heads.parameters()]).numpy().tobytes())
+        return len(seen)
+
+    threads = torch.get_num_threads()
+    torch.set_num_threads(2)
+    try:
+        set_determinism(False, torch.device("cpu"))
+        loose = distinct_gradients()
+        set_determinism(True, torch.device("cpu"))
+        exact = distinct_gradients()
+    finally:
+        torch.set_num_threads(threads)
+        set_determinism(True, torch.device("cpu"))
+    print(f"\ndistinct gradients in 12 backward passes at 2 threads: {loose} without deterministic mode, {exact} with")
+    assert exact == 1
 
 
 def test_resume_drops_rows_logged_after_the_checkpoint(tmp_path):

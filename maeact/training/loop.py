@@ -170,6 +170,17 @@ def train(recipe: RecipeConfig, *, progress: bool = True) -> Path:
         dist.close()
 
 
+def set_determinism(on: bool, device: torch.device) -> None:
+    """Select torch's deterministic kernels (``train.deterministic``); warn, never fail, where an op has none.
+
+    cuBLAS needs its workspace pinned for reproducible matmuls; the variable only takes effect if set before
+    the first CUDA matmul, so a run sets it here when the user has not.
+    """
+    if on and device.type == "cuda":
+        os.environ.setdefault("CUBLAS_WORKSPACE_CONFIG", ":4096:8")
+    torch.use_deterministic_algorithms(on, warn_only=True)
+
+
 def assemble(recipe: RecipeConfig, *, dist: DistContext | None = None, progress: bool = True) -> TrainingRun:
     """Build the dataset, policy, loss, optimiser, feed, loggers and Trainer; restore ``last.pt`` on resume."""
     dist = dist or DistContext()
@@ -178,6 +189,7 @@ def assemble(recipe: RecipeConfig, *, dist: DistContext | None = None, progress:
     payload = open_run_folder(recipe, out)
     if cfg.num_threads:
         torch.set_num_threads(cfg.num_threads)
+    set_determinism(cfg.deterministic, dist.device)
     _seed_everything(derive_seed(cfg.seed, "model"))
 
     dataset = _build_dataset(recipe, dist, progress)
