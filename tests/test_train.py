@@ -92,18 +92,24 @@ def test_resume_equals_uninterrupted_run(tiny_dataset_root, cache_dir, tmp_path)
     assert load_recipe(split / "config.yaml").resume is False
 
 
-def test_training_sets_torchs_deterministic_mode_as_configured(tiny_dataset_root, cache_dir, tmp_path):
-    try:
-        train(tiny(tiny_dataset_root, cache_dir, tmp_path / "off", "train.steps=1", "train.deterministic=false"),
-              progress=False)  # fmt: skip
-        assert not torch.are_deterministic_algorithms_enabled()
-        train(tiny(tiny_dataset_root, cache_dir, tmp_path / "on", "train.steps=1"), progress=False)
-        assert torch.are_deterministic_algorithms_enabled()  # the default
-    finally:
-        set_determinism(True, torch.device("cpu"))
+@pytest.fixture
+def torch_determinism():
+    """Give the next test back torch's deterministic-mode setting (process-global) as it found it."""
+    was, warn_only = torch.are_deterministic_algorithms_enabled(), torch.is_deterministic_algorithms_warn_only_enabled()
+    yield
+    torch.use_deterministic_algorithms(was, warn_only=warn_only)
 
 
-def test_task_head_gradients_repeat_bit_for_bit_at_two_threads():
+def test_training_sets_torchs_deterministic_mode_as_configured(tiny_dataset_root, cache_dir, tmp_path,
+                                                               torch_determinism):  # fmt: skip
+    train(tiny(tiny_dataset_root, cache_dir, tmp_path / "off", "train.steps=1", "train.deterministic=false"),
+          progress=False)  # fmt: skip
+    assert not torch.are_deterministic_algorithms_enabled()
+    train(tiny(tiny_dataset_root, cache_dir, tmp_path / "on", "train.steps=1"), progress=False)
+    assert torch.are_deterministic_algorithms_enabled()  # the default
+
+
+def test_task_head_gradients_repeat_bit_for_bit_at_two_threads(torch_determinism):
     """The task heads' per-sample weight lookup (backward: ``index_put_`` with ``accumulate``) sums in thread
     order above one thread, which is what made two-thread runs from one seed part; deterministic mode fixes
     the order. At the six-task size (6 heads, D 256, batch 48)."""
@@ -130,7 +136,6 @@ def test_task_head_gradients_repeat_bit_for_bit_at_two_threads():
         exact = distinct_gradients()
     finally:
         torch.set_num_threads(threads)
-        set_determinism(True, torch.device("cpu"))
     print(f"\ndistinct gradients in 12 backward passes at 2 threads: {loose} without deterministic mode, {exact} with")
     assert exact == 1
 
