@@ -1,4 +1,5 @@
-"""viz/study.py: rows over training seeds, the separate-row merge, mean ± std, curves, bars and row differences."""
+"""viz/study.py: rows over training seeds, the separate-row merge, mean ± std, curves, bars, row differences and the
+tasks' trade-off between seeds (viz/tradeoff.py)."""
 
 from __future__ import annotations
 
@@ -6,10 +7,12 @@ import json
 from pathlib import Path
 
 import matplotlib.image
+import numpy as np
 import pytest
 
 from viz import study
 from viz.bootstrap import difference, mean_difference
+from viz.tradeoff import tradeoff
 
 
 def _mode(success: float, episodes: int = 100) -> dict:
@@ -250,3 +253,49 @@ def test_a_seed_joined_into_the_last_row_is_one_run_for_all_its_tasks(tmp_path):
     block = study.confusion_tables(rows).split("mae_act_u_d256_long@last (")[1]  # the @last row's block
     assert block.startswith("w/ TE, mean over 2 training seed(s)")
     assert "| Peg Insertion | **0.50** | 0.50 |" in block  # (1.0 + 0.0) / 2, seed 0 not counted twice
+
+
+def test_tradeoff_ratio_and_its_permutation_p_values():
+    # Two seeds that swap every task (1/0, then 0/1): each seed's mean over tasks is the same, R = 0. Under the
+    # null a row's six signed differences sum to 0 in C(6,3)/2^6 = 20/64 of the sign draws, so for four such rows
+    # P(R' <= 0) = (20/64)^4 ~ 0.0095.
+    swap = np.array([[1.0, 0.0] * 3, [0.0, 1.0] * 3])
+    result = tradeoff([swap] * 4)
+    assert result.ratio == 0.0 and abs(result.p_below - (20 / 64) ** 4) < 0.004 and result.p_above == 1.0
+    # A seed better at every task by the same amount: R = the number of tasks; only the two all-equal sign draws
+    # of 64 reach it.
+    together = np.array([[0.2] * 6, [0.8] * 6])
+    result = tradeoff([together])
+    assert abs(result.ratio - 6.0) < 1e-9 and abs(result.p_above - 2 / 64) < 0.006 and result.p_below == 1.0
+    assert tradeoff([together]) == result  # deterministic in its seed
+    # Independent tasks: R near 1 and neither tail small.
+    rng = np.random.default_rng(7)
+    independent = tradeoff([rng.binomial(100, 0.4, size=(3, 6)) / 100 for _ in range(40)])
+    assert 0.7 < independent.ratio < 1.3 and min(independent.p_below, independent.p_above) > 0.05
+    assert tradeoff([np.full((2, 6), 0.5)]) is None  # no row moves between seeds: R undefined
+    with pytest.raises(ValueError, match=">= 2 seeds"):
+        tradeoff([np.zeros((1, 6))])
+
+
+def test_tradeoff_table_tests_multi_task_rows_against_the_separate_control(tmp_path):
+    tasks = ["insertion", "transfer_cube", "stack_cube"]
+    for seed, values in enumerate([(0.8, 0.1, 0.6), (0.1, 0.8, 0.6)]):  # the seeds swap two tasks
+        _run(tmp_path, "mae_act_ukh_six", seed, dict(zip(tasks, values, strict=True)), {})
+        for task, value in zip(tasks, (0.5, 0.5 + 0.2 * seed, 0.2 * seed), strict=True):
+            _run(tmp_path, f"act_separate_{task}_six", seed, {task: value}, {})
+            report = tmp_path / f"act_separate_{task}_six" / f"seed{seed}" / "eval.json"
+            report.write_text(json.dumps(json.loads(report.read_text()) | {"recipe": {"data": {"tasks": [task]}}}))
+    _run(tmp_path, "mae_act_u_six", 0, dict.fromkeys(tasks, 0.2), {})  # one seed: nothing to test
+    rows = study.load_study(tmp_path)
+    success, joint = study.seed_by_task(rows["mae_act_ukh_six"], tasks, "te")
+    assert joint and success.tolist() == [[0.8, 0.1, 0.6], [0.1, 0.8, 0.6]]
+    assert not study.seed_by_task(rows["act_separate_six"], tasks, "te")[1]
+    assert study.seed_by_task(rows["mae_act_u_six"], tasks, "te") is None
+    lines = study.tradeoff_table(rows, tasks).splitlines()
+    multi = next(line for line in lines if line.startswith("| mae_act_ukh_six | w/ TE |"))
+    assert "| one per seed | 0.000 | 0.165 | 0.00 |" in multi  # sqrt((0.35^2 * 2 * 2) / 2) / 3 = 0.165
+    control = next(line for line in lines if line.startswith("| act_separate_six | w/ TE |"))
+    assert "(the control)" in control and "| 2.00 |" in control  # both varying tasks rise with the seed
+    assert not any("pooled" in line for line in lines)  # one multi-task row with two seeds: nothing to pool
+    study.main([str(tmp_path), "--out", str(tmp_path / "fig")])
+    assert "## Do a row's tasks trade off" in (tmp_path / "fig" / "study.md").read_text()

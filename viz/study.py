@@ -28,6 +28,7 @@ import statistics
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
 from matplotlib.figure import Figure
 
 from maeact.envs.tasks import TASKS
@@ -36,10 +37,12 @@ try:  # imported as the package viz (tests) or run as a script (viz/ on sys.path
     from viz.bootstrap import Difference, Tasks, difference, mean_difference
     from viz.metrics import read_curve
     from viz.task_style import registry_order, task_label
+    from viz.tradeoff import tradeoff
 except ImportError:  # pragma: no cover - the script case
     from bootstrap import Difference, Tasks, difference, mean_difference  # type: ignore[no-redef]
     from metrics import read_curve  # type: ignore[no-redef]
     from task_style import registry_order, task_label  # type: ignore[no-redef]
+    from tradeoff import tradeoff  # type: ignore[no-redef]
 
 MODES = {"te": "w/ TE", "no_te": "w/o TE"}
 PANELS_PER_LINE = 3
@@ -340,6 +343,52 @@ def swing_table(rows: dict[str, Row], tasks: list[str]) -> str:
     return "\n".join(lines) if len(lines) > 2 else ""
 
 
+def seed_by_task(row: Row, tasks: list[str], mode: str) -> tuple[np.ndarray, bool] | None:
+    """A row's success as a seeds x tasks array over the seeds every task has, and whether one run covers all
+    tasks of a seed (a multi-task row) or each task has its own (a merged separate row); None below 2 such seeds
+    or 2 tasks."""
+    by_seed = [{r.seed: r for r in row.runs.get(t, []) if mode in r.summary[t]} for t in tasks]
+    seeds = sorted(set.intersection(*(set(runs) for runs in by_seed))) if len(tasks) >= 2 else []
+    if len(seeds) < 2:
+        return None
+    success = np.array([[runs[s].summary[t][mode]["success"]["mean"] for t, runs in zip(tasks, by_seed, strict=True)]
+                        for s in seeds])  # fmt: skip
+    joint = all(len({id(runs[s]) for runs in by_seed}) == 1 for s in seeds)
+    return success, joint
+
+
+def tradeoff_table(rows: dict[str, Row], tasks: list[str]) -> str:
+    """Per row with >= 2 seeds on every task, and pooled over the multi-task rows: how far the mean over tasks
+    moves between seeds against what independent tasks would give, and the permutation test of viz/tradeoff.py."""
+    lines = ["| row | mode | seeds | runs | std of the mean over tasks between seeds | if the tasks were independent "
+             "| R | P(R' <= R) / P(R' >= R) |", "| --- | --- | --- | --- | --- | --- | --- | --- |"]  # fmt: skip
+
+    def line(name: str, mode: str, arrays: list[np.ndarray], runs: str) -> None:
+        result = tradeoff(arrays)
+        if result is None:
+            return
+        deviations = [a - a.mean(axis=0) for a in arrays]
+        n = sum(len(e) for e in deviations)
+        of_mean = math.sqrt(sum(float((e.mean(axis=1) ** 2).sum()) for e in deviations) / n)
+        independent = math.sqrt(sum(float((e**2).sum()) for e in deviations) / n) / len(tasks)
+        lines.append(f"| {name} | {MODES[mode]} | {n if len(arrays) == 1 else f'{n} in {len(arrays)} rows'} "
+                     f"| {runs} | {of_mean:.3f} | {independent:.3f} | {result.ratio:.2f} "
+                     f"| {result.p_below:.3f} / {result.p_above:.3f} |")  # fmt: skip
+
+    for mode in MODES:
+        joint_rows = []
+        for name, row in rows.items():
+            found = seed_by_task(row, tasks, mode)
+            if found is None:
+                continue
+            success, joint = found
+            line(name, mode, [success], "one per seed" if joint else "one per task and seed (the control)")
+            joint_rows += [success] if joint else []
+        if len(joint_rows) > 1:
+            line("**every multi-task row, pooled**", mode, joint_rows, "one per seed")
+    return "\n".join(lines) if len(lines) > 2 else ""
+
+
 def _task_axes(tasks: list[str]) -> tuple[Figure, list]:
     """One 6x4-inch panel per task, ``PANELS_PER_LINE`` to a line (unused panels of the last line hidden)."""
     cols = min(len(tasks), PANELS_PER_LINE)
@@ -439,6 +488,14 @@ def main(argv: list[str] | None = None) -> None:
             "selection points, what independent samples of a flat curve would give (an upper bound of the noise: "
             "every point replays the same selection episodes), and how far the last point is below the peak",
             swings,
+        ]
+    tradeoffs = tradeoff_table(rows, tasks)
+    if tradeoffs:
+        sections += [
+            "## Do a row's tasks trade off between its training seeds? (R < 1: a seed that keeps one task loses "
+            "another; R = 1 independent tasks; R > 1 a good seed is good at everything. P: a permutation of the "
+            "seeds per task, viz/tradeoff.py; a merged separate row, trained per task, is the control)",
+            tradeoffs,
         ]
     if pairs:
         sections += [
