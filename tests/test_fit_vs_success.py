@@ -1,0 +1,71 @@
+"""scripts/fit_vs_success.py: per-task validation L1 against success between a multi-task row's seeds."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tests.scripts import load_script
+
+fit = load_script("scripts/fit_vs_success.py")
+TASKS = ["insertion", "transfer_cube", "stack_cube"]
+
+
+def _mode(success: float) -> dict:
+    stat = {"mean": success, "std": 0.0, "per_seed": [success]}
+    return {"episodes": 100, "seeds": 2, "success": stat, **{f"stage_{k}": stat for k in (1, 2, 3, 4)}}
+
+
+def _run(folder: Path, row: str, seed: int, tasks: list[str], success: list[float], l1: list[float] | None) -> None:
+    run = folder / row / f"seed{seed}"
+    (run / "metrics" / "val").mkdir(parents=True)
+    summary = {t: {"te": _mode(v), "no_te": _mode(v / 2)} for t, v in zip(tasks, success, strict=True)}
+    report = {"summary": summary, "checkpoint_step": 500, "recipe": {"data": {"tasks": tasks}}}
+    (run / "eval.json").write_text(json.dumps(report))
+    for i, value in enumerate(l1 or []):  # the evaluated step's value, then a later one that must not be read
+        (run / "metrics" / "val" / f"l1_task{i}.csv").write_text(f"250,0.9\n500,{value}\n750,0.01\n")
+
+
+def test_ranks_share_ties_and_spearman_is_pearson_on_ranks():
+    assert fit.ranks(np.array([0.3, 0.1, 0.3, 0.2])).tolist() == [2.5, 0.0, 2.5, 1.0]
+    x = np.array([1.0, 2.0, 3.0, 4.0])
+    assert fit.spearman(x, x**3) == pytest.approx(1.0) and fit.spearman(x, -x) == pytest.approx(-1.0)
+
+
+def test_the_better_fitting_seed_succeeding_more_is_a_negative_correlation(tmp_path):
+    # Two rows x three tasks x two seeds; in every (row, task) the seed with the lower L1 succeeds more, by 5x the
+    # L1 gap (gaps 0.01 ... 0.06), so the ranks of the deviations are exactly reversed. Under the null each of the
+    # 6 groups swaps its two successes at random: |rho'| = 1 only for the 2 of 2^6 all-alike draws.
+    _run(tmp_path, "mae_act_ukh_six", 0, TASKS, [0.8, 0.2, 0.6], [0.05, 0.09, 0.06])
+    _run(tmp_path, "mae_act_ukh_six", 1, TASKS, [0.75, 0.3, 0.45], [0.06, 0.07, 0.09])
+    _run(tmp_path, "act_unified_six", 0, TASKS, [0.8, 0.2, 0.6], [0.05, 0.10, 0.06])
+    _run(tmp_path, "act_unified_six", 1, TASKS, [0.6, 0.45, 0.3], [0.09, 0.05, 0.12])
+    for seed in (0, 1):  # a merged separate row (one run per task) is not one run's fit: left out
+        for task in TASKS:
+            _run(tmp_path, f"act_separate_{task}_six", seed, [task], [0.5 + 0.1 * seed], [0.05])
+    result = fit.fit_vs_success(tmp_path)
+    assert sorted({c["row"] for c in result["cells"]}) == ["act_unified_six", "mae_act_ukh_six"]
+    cell = next(c for c in result["cells"] if c["row"] == "mae_act_ukh_six" and c["task"] == "insertion")
+    assert cell["val_l1"] == [0.05, 0.06] and cell["success"] == [0.8, 0.75]  # at the evaluated step 500
+    assert result["pairs"] == 12 and result["groups"] == 6
+    assert result["spearman"] == pytest.approx(-1.0) and abs(result["p_two_sided"] - 2 / 64) < 0.006
+    assert "| mae_act_ukh_six | Peg Insertion | 0, 1 | 0.0500 / 0.0600 | 0.80 / 0.75 |" in fit.markdown(result)
+
+
+def test_a_seed_without_validation_curves_is_shown_and_left_out_of_the_test(tmp_path):
+    _run(tmp_path, "mae_act_ukh_six", 0, TASKS, [0.8, 0.2, 0.6], [0.05, 0.09, 0.06])
+    _run(tmp_path, "mae_act_ukh_six", 1, TASKS, [0.4, 0.7, 0.3], None)
+    with pytest.raises(SystemExit, match="no multi-task row with >= 2 seeds and validation L1"):
+        fit.fit_vs_success(tmp_path)
+    _run(tmp_path, "act_unified_six", 0, TASKS, [0.1, 0.2, 0.3], [0.05, 0.05, 0.05])
+    _run(tmp_path, "act_unified_six", 1, TASKS, [0.3, 0.2, 0.1], [0.04, 0.05, 0.06])
+    result = fit.fit_vs_success(tmp_path, permutations=200)
+    assert result["groups"] == 3 and "| 0.0500 / - |" in fit.markdown(result)
+    out = tmp_path / "fit.json"
+    assert fit.main([str(tmp_path), "--mode", "no_te", "--out", str(out)]) == 0
+    assert json.loads(out.read_text())["mode"] == "no_te"
+    with pytest.raises(SystemExit, match="is not a study folder"):
+        fit.main([str(tmp_path / "missing")])
