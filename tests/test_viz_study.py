@@ -286,6 +286,11 @@ def test_tradeoff_table_tests_multi_task_rows_against_the_separate_control(tmp_p
             report = tmp_path / f"act_separate_{task}_six" / f"seed{seed}" / "eval.json"
             report.write_text(json.dumps(json.loads(report.read_text()) | {"recipe": {"data": {"tasks": [task]}}}))
     _run(tmp_path, "mae_act_u_six", 0, dict.fromkeys(tasks, 0.2), {})  # one seed: nothing to test
+    for seed, values in enumerate([(0.7, 0.2, 0.5), (0.3, 0.6, 0.4)]):  # the same runs' last.pt: not pooled again
+        last = tmp_path / "mae_act_ukh_six" / f"seed{seed}" / "last"
+        last.mkdir()
+        summary = {t: {"te": _mode(v)} for t, v in zip(tasks, values, strict=True)}
+        (last / "eval.json").write_text(json.dumps({"summary": summary, "checkpoint_step": 3000}))
     rows = study.load_study(tmp_path)
     success, joint = study.seed_by_task(rows["mae_act_ukh_six"], tasks, "te")
     assert joint and success.tolist() == [[0.8, 0.1, 0.6], [0.1, 0.8, 0.6]]
@@ -296,6 +301,7 @@ def test_tradeoff_table_tests_multi_task_rows_against_the_separate_control(tmp_p
     assert "| one per seed | 0.000 | 0.165 | 0.00 |" in multi  # sqrt((0.35^2 * 2 * 2) / 2) / 3 = 0.165
     control = next(line for line in lines if line.startswith("| act_separate_six | w/ TE |"))
     assert "(the control)" in control and "| 2.00 |" in control  # both varying tasks rise with the seed
-    assert not any("pooled" in line for line in lines)  # one multi-task row with two seeds: nothing to pool
+    assert any(line.startswith("| mae_act_ukh_six@last | w/ TE |") for line in lines)
+    assert not any("pooled" in line for line in lines)  # one multi-task row's runs (and their @last): no pool
     study.main([str(tmp_path), "--out", str(tmp_path / "fig")])
     assert "## Do a row's tasks trade off" in (tmp_path / "fig" / "study.md").read_text()

@@ -383,9 +383,9 @@ def tradeoff_table(rows: dict[str, Row], tasks: list[str]) -> str:
                 continue
             success, joint = found
             line(name, mode, [success], "one per seed" if joint else "one per task and seed (the control)")
-            joint_rows += [success] if joint else []
+            joint_rows += [success] if joint and not name.endswith("@last") else []  # @last: the same runs again
         if len(joint_rows) > 1:
-            line("**every multi-task row, pooled**", mode, joint_rows, "one per seed")
+            line("**every multi-task row, pooled** (not `@last`)", mode, joint_rows, "one per seed")
     return "\n".join(lines) if len(lines) > 2 else ""
 
 
