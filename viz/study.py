@@ -367,12 +367,9 @@ def tradeoff_table(rows: dict[str, Row], tasks: list[str]) -> str:
         result = tradeoff(arrays)
         if result is None:
             return
-        deviations = [a - a.mean(axis=0) for a in arrays]
-        n = sum(len(e) for e in deviations)
-        of_mean = math.sqrt(sum(float((e.mean(axis=1) ** 2).sum()) for e in deviations) / n)
-        independent = math.sqrt(sum(float((e**2).sum()) for e in deviations) / n) / len(tasks)
+        n = sum(len(a) for a in arrays)
         lines.append(f"| {name} | {MODES[mode]} | {n if len(arrays) == 1 else f'{n} in {len(arrays)} rows'} "
-                     f"| {runs} | {of_mean:.3f} | {independent:.3f} | {result.ratio:.2f} "
+                     f"| {runs} | {result.std_of_mean:.3f} | {result.std_if_independent:.3f} | {result.ratio:.2f} "
                      f"| {result.p_below:.3f} / {result.p_above:.3f} |")  # fmt: skip
 
     for mode in MODES:

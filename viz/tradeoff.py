@@ -27,11 +27,15 @@ PERMUTATIONS = 20000
 @dataclass(frozen=True)
 class Tradeoff:
     """The ratio R, the share of null permutations at or below it (small: a trade-off) and at or above it
-    (small: tasks rise and fall together), each counting the observed assignment as one of the permutations."""
+    (small: tasks rise and fall together), each counting the observed assignment as one of the permutations;
+    and R's two sides as spreads: the std of the mean over tasks between seeds, and what independent tasks would
+    give (R = their ratio, squared)."""
 
     ratio: float
     p_below: float
     p_above: float
+    std_of_mean: float
+    std_if_independent: float
 
 
 def _deviations(success: np.ndarray) -> np.ndarray:
@@ -59,4 +63,6 @@ def tradeoff(rows: list[np.ndarray], permutations: int = PERMUTATIONS, seed: int
     tolerance = 1e-9 * max(observed, 1.0)  # ties (R' == R) count on both sides, not lost to rounding
     below = (1 + int(np.sum(null <= observed + tolerance))) / (1 + permutations)
     above = (1 + int(np.sum(null >= observed - tolerance))) / (1 + permutations)
-    return Tradeoff(observed, below, above)
+    n_seeds, n_tasks = sum(len(e) for e in deviations), deviations[0].shape[1]
+    of_mean = float(np.sqrt(sum(float((e.sum(axis=1) ** 2).sum()) for e in deviations) / n_seeds)) / n_tasks
+    return Tradeoff(observed, below, above, of_mean, float(np.sqrt(spread / n_seeds)) / n_tasks)
