@@ -61,20 +61,20 @@ def fit_vs_success(folder: Path, mode: str = "te", permutations: int = PERMUTATI
         found = seed_by_task(row, tasks, mode)
         if found is None or not found[1]:
             continue  # one seed, or a merged separate row (its tasks are not one run's)
+        success, _ = found
         runs = {r.seed: r for r in row.runs[tasks[0]] if mode in r.summary[tasks[0]]}
-        assert len(runs) == len(found[0]), "a multi-task row's runs are the same for every task"
+        assert len(runs) == len(success), "a multi-task row's runs are the same for every task"
+        seeds = sorted(runs)
+        l1 = []  # per seed, per task: each run's eval.json read once for its task order
+        for s in seeds:
+            run_dir = folder / name / f"seed{s}"
+            trained = json.loads((run_dir / "eval.json").read_text())["recipe"]["data"]["tasks"]
+            l1.append([val_l1_at(run_dir, trained.index(task), runs[s].step) for task in tasks])
         for t, task in enumerate(tasks):
-            cells = []
-            for s in sorted(runs):
-                run_dir = folder / name / f"seed{s}"
-                trained = json.loads((run_dir / "eval.json").read_text())["recipe"]["data"]["tasks"]
-                l1 = val_l1_at(run_dir, trained.index(task), runs[s].step)
-                cells.append((s, l1, float(found[0][sorted(runs).index(s), t])))
-            table.append({"row": name, "task": task, "seeds": [c[0] for c in cells],
-                          "val_l1": [c[1] for c in cells], "success": [c[2] for c in cells]})  # fmt: skip
-            if all(c[1] is not None for c in cells):
-                l1s, successes = np.array([c[1] for c in cells]), np.array([c[2] for c in cells])
-                groups.append((l1s - l1s.mean(), successes - successes.mean()))
+            l1s, successes = [row_l1[t] for row_l1 in l1], [float(v) for v in success[:, t]]
+            table.append({"row": name, "task": task, "seeds": seeds, "val_l1": l1s, "success": successes})
+            if all(v is not None for v in l1s):
+                groups.append((np.array(l1s) - np.mean(l1s), np.array(successes) - np.mean(successes)))
     if not groups:
         raise SystemExit(f"error: no multi-task row with >= 2 seeds and validation L1 under {folder}")
     x = np.concatenate([g[0] for g in groups])

@@ -52,7 +52,8 @@ def tradeoff(rows: list[np.ndarray], permutations: int = PERMUTATIONS, seed: int
     spread = sum(float((e**2).sum()) for e in deviations)
     if spread <= 0:
         return None
-    observed = sum(float((e.sum(axis=1) ** 2).sum()) for e in deviations) / spread
+    of_sums = sum(float((e.sum(axis=1) ** 2).sum()) for e in deviations)  # the numerator, sum_s (sum_t e_st)^2
+    observed = of_sums / spread
     null = np.zeros(permutations)
     for e in deviations:
         seeds, tasks = e.shape
@@ -64,5 +65,5 @@ def tradeoff(rows: list[np.ndarray], permutations: int = PERMUTATIONS, seed: int
     below = (1 + int(np.sum(null <= observed + tolerance))) / (1 + permutations)
     above = (1 + int(np.sum(null >= observed - tolerance))) / (1 + permutations)
     n_seeds, n_tasks = sum(len(e) for e in deviations), deviations[0].shape[1]
-    of_mean = float(np.sqrt(sum(float((e.sum(axis=1) ** 2).sum()) for e in deviations) / n_seeds)) / n_tasks
-    return Tradeoff(observed, below, above, of_mean, float(np.sqrt(spread / n_seeds)) / n_tasks)
+    spreads = float(np.sqrt(of_sums / n_seeds)) / n_tasks, float(np.sqrt(spread / n_seeds)) / n_tasks
+    return Tradeoff(observed, below, above, *spreads)
