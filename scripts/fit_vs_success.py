@@ -1,6 +1,6 @@
-"""Does a multi-task run keep the tasks it fits best? Per-task validation L1 against success, between seeds.
+"""Is success a question of fit? Per-task validation L1 against success, between seeds and against separate.
 
-    .venv/bin/python scripts/fit_vs_success.py results/six-tasks [--mode te] [--out fit_vs_success.json]
+    .venv/bin/python scripts/fit_vs_success.py results/six-tasks [--mode te] [--control ROW] [--out fit.json]
 
 The seeds of one multi-task recipe keep different tasks (viz/tradeoff.py). If which tasks a run keeps were a
 question of fit, the seed that fits a task's held-out demonstrations better (lower validation L1 at the
@@ -9,11 +9,21 @@ evaluated checkpoint's step, ``metrics/val/l1_task<i>.csv``; the split is the sa
 task's mean over the row's seeds, (L1 - mean L1, success - mean success); the pairs' rank correlation is
 negative if fit drives success. Its p-value permutes which L1 goes with which success within each (row, task),
 so it asks about seeds, not about tasks that are easy to fit and to do.
+
+The second question is about recipes: does a multi-task row lose, against the separate policies (the control
+row, one run per task), the tasks it fits worse than they do? Each (row, task) gives a fit gap (the row's
+validation L1 minus the control's, means over seeds) and a success gap. Two statistics: over the rows' mean
+gaps, whether rows that fit worse lose more (rows permuted); and within rows (each row's gaps centred on its mean
+over tasks), whether a row loses most where it fits worst, its p-value from permuting the tasks' success gaps
+with ONE permutation for every row (exactly, over all orders), as rows share their tasks and their control. The
+fit gap is taken at each run's final step (the fit its recipe reached, whichever checkpoint the selection
+picked) and at the evaluated step.
 """
 
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import sys
 from pathlib import Path
@@ -23,7 +33,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # viz/ (run as a script from anywhere)
 
 from viz.metrics import read_curve
-from viz.study import MODES, load_study, seed_by_task
+from viz.study import MODES, Row, load_study, seed_by_task
 from viz.task_style import registry_order, task_label
 
 PERMUTATIONS = 20000
@@ -48,7 +58,8 @@ def spearman(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     """Rank correlation of x and y along the last axis (y may carry leading permutation axes)."""
     rx, ry = ranks(x), ranks(y)
     rx, ry = rx - rx.mean(axis=-1, keepdims=True), ry - ry.mean(axis=-1, keepdims=True)
-    return (rx * ry).sum(axis=-1) / np.sqrt((rx**2).sum(axis=-1) * (ry**2).sum(axis=-1))
+    with np.errstate(invalid="ignore", divide="ignore"):  # a constant side has no ranks to correlate: NaN
+        return (rx * ry).sum(axis=-1) / np.sqrt((rx**2).sum(axis=-1) * (ry**2).sum(axis=-1))
 
 
 def fit_vs_success(folder: Path, mode: str = "te", permutations: int = PERMUTATIONS, seed: int = 0) -> dict:
@@ -87,6 +98,129 @@ def fit_vs_success(folder: Path, mode: str = "te", permutations: int = PERMUTATI
     return {"mode": mode, "cells": table, "pairs": len(x), "groups": len(groups), "spearman": rho, "p_two_sided": p}
 
 
+def trained_tasks(run_dir: Path) -> list[str]:
+    """The tasks a run was trained on, in its recipe's order (the index of its ``l1_task<i>`` curves)."""
+    report = json.loads((run_dir / "eval.json").read_text())
+    return report["recipe"]["data"]["tasks"]
+
+
+def separate_rows(rows: dict[str, Row], tasks: list[str]) -> list[str]:
+    """The rows of one-task runs that cover every task (merged separate rows: candidates for the control)."""
+    return [n for n, row in rows.items() if not n.endswith("@last") and set(row.runs) >= set(tasks)
+            and all(len(r.summary) == 1 for runs in row.runs.values() for r in runs)]  # fmt: skip
+
+
+def control_row(rows: dict[str, Row], tasks: list[str], name: str | None) -> str:
+    """The separate policies' row: the given one, else the only row of one-task runs that covers every task."""
+    if name is not None:
+        if name not in rows:
+            raise SystemExit(f"error: no row {name!r} in the study; pick one of {sorted(rows)} with --control")
+        return name
+    merged = separate_rows(rows, tasks)
+    if len(merged) != 1:
+        found = ", ".join(merged) or "none"
+        raise SystemExit(f"error: the control (separate policies, one run per task) is ambiguous ({found}); "
+                         "name it with --control")  # fmt: skip
+    return merged[0]
+
+
+def _row_means(row: Row, tasks: list[str], mode: str, at: str) -> tuple[list[float], list[float], list[int]] | None:
+    """Per task, a row's mean validation L1 (final or evaluated step) and success over its seeds, and the number
+    of seeds; None when a task has no run with both."""
+    l1s, successes, seeds = [], [], []
+    for task in tasks:
+        pairs = []
+        for run in row.runs.get(task, []):
+            if mode not in run.summary[task] or run.path is None:
+                continue
+            l1 = val_l1_at(run.path, trained_tasks(run.path).index(task), run.step if at == "evaluated" else None)
+            if l1 is not None:
+                pairs.append((l1, run.summary[task][mode]["success"]["mean"]))
+        if not pairs:
+            return None
+        l1s.append(float(np.mean([p[0] for p in pairs])))
+        successes.append(float(np.mean([p[1] for p in pairs])))
+        seeds.append(len(pairs))
+    return l1s, successes, seeds
+
+
+def gap_to_separate(folder: Path, mode: str = "te", control: str | None = None, at: str = "final",
+                    permutations: int = PERMUTATIONS, seed: int = 0) -> dict:  # fmt: skip
+    """Per multi-task row and task, the fit gap and the success gap to the control; the between-rows and the
+    within-rows rank correlations of the two, with their permutation p-values (two-sided)."""
+    rows = load_study(folder)
+    tasks = registry_order(t for row in rows.values() for t in row.runs)
+    name = control_row(rows, tasks, control)
+    reference = _row_means(rows[name], tasks, mode, at)
+    if reference is None:
+        raise SystemExit(f"error: the control row {name} lacks validation L1 or {MODES[mode]} success on a task")
+    cells, fit_gap, success_gap = [], [], []
+    for row_name, row in rows.items():
+        means = None if row_name == name or row_name.endswith("@last") else _row_means(row, tasks, mode, at)
+        if means is None or not set(row.runs) >= set(tasks):
+            continue
+        l1s, successes, seeds = means
+        fit_gap.append(np.subtract(l1s, reference[0]))
+        success_gap.append(np.subtract(successes, reference[1]))
+        cells.append({"row": row_name, "seeds": seeds, "val_l1": l1s, "success": successes,
+                      "fit_gap": fit_gap[-1].tolist(), "success_gap": success_gap[-1].tolist()})  # fmt: skip
+    if len(cells) < 2:
+        raise SystemExit(f"error: fewer than 2 multi-task rows beside the control {name} under {folder}")
+    x, y = np.array(fit_gap), np.array(success_gap)  # rows x tasks
+    rng = np.random.default_rng(seed)
+    between = float(spearman(x.mean(axis=1), y.mean(axis=1)))
+    shuffled = y.mean(axis=1)[np.argsort(rng.random((permutations, len(y))), axis=1)]
+    null = spearman(np.broadcast_to(x.mean(axis=1), shuffled.shape), shuffled)
+    p_between = (1 + int(np.sum(np.abs(null) >= abs(between) - 1e-12))) / (1 + permutations)
+    xc, yc = x - x.mean(axis=1, keepdims=True), y - y.mean(axis=1, keepdims=True)
+    within = float(spearman(xc.ravel(), yc.ravel()))
+    orders = np.array(list(itertools.permutations(range(len(tasks)))))  # every order of the tasks (6! = 720)
+    null = spearman(
+        np.broadcast_to(xc.ravel(), (len(orders), xc.size)), yc[:, orders].transpose(1, 0, 2).reshape(len(orders), -1)
+    )
+    p_within = float(np.mean(np.abs(null) >= abs(within) - 1e-12))  # exact: the identity is among the orders
+    if not np.isfinite(between):
+        between, p_between = None, None
+    if not np.isfinite(within):
+        within, p_within = None, None
+    control_cell = {"row": name, "val_l1": reference[0], "success": reference[1], "seeds": reference[2]}
+    return {"mode": mode, "at": at, "tasks": tasks, "control": control_cell, "rows": cells,
+            "between_rows": {"spearman": between, "rows": len(cells), "p_two_sided": p_between},
+            "within_rows": {"spearman": within, "cells": int(xc.size), "orders": len(orders),
+                            "p_two_sided": p_within}}  # fmt: skip
+
+
+def gap_markdown(result: dict) -> str:
+    tasks = result["tasks"]
+    step = "final" if result["at"] == "final" else "evaluated"
+    lines = [f"Fit gap (validation L1 at the {step} step, row minus control) / success gap ({MODES[result['mode']]}) "
+             f"against `{result['control']['row']}`:", "",
+             "| row | seeds | " + " | ".join(task_label(t) for t in tasks) + " | mean |",
+             "| --- | --- | " + " | ".join("---" for _ in tasks) + " | --- |"]  # fmt: skip
+    control = result["control"]
+    lines.append(f"| {control['row']} (control: L1 / success) | {', '.join(map(str, control['seeds']))} | "
+                 + " | ".join(f"{a:.4f} / {b:.2f}" for a, b in zip(control["val_l1"], control["success"], strict=True))
+                 + " | |")  # fmt: skip
+    for cell in result["rows"]:
+        gaps = list(zip(cell["fit_gap"], cell["success_gap"], strict=True))
+        lines.append(f"| {cell['row']} | {', '.join(map(str, cell['seeds']))} | "
+                     + " | ".join(f"{a:+.4f} / {b:+.2f}" for a, b in gaps)
+                     + f" | {np.mean(cell['fit_gap']):+.4f} / {np.mean(cell['success_gap']):+.2f} |")  # fmt: skip
+    between, within = result["between_rows"], result["within_rows"]
+
+    def test(stat: dict) -> str:
+        if stat["spearman"] is None:
+            return "undefined (a gap is the same everywhere)"
+        return f"{stat['spearman']:+.2f}, p = {stat['p_two_sided']:.3f}"
+
+    lines.append(
+        f"\nBetween rows (mean gaps, {between['rows']} rows, permuted): rank correlation {test(between)}. Within rows "
+        f"(gaps centred on the row's mean, {within['cells']} cells, all {within['orders']} orders of the tasks): "
+        f"{test(within)} (negative: a row loses most where it fits worst)"
+    )
+    return "\n".join(lines)
+
+
 def markdown(result: dict) -> str:
     lines = [f"| row | task | seeds | validation L1 at the evaluated step | success {MODES[result['mode']]} |",
              "| --- | --- | --- | --- | --- |"]  # fmt: skip
@@ -107,12 +241,22 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("folder", type=Path, help="a study folder (<row>/seed<k>/eval.json and metrics/val)")
     parser.add_argument("--mode", choices=sorted(MODES), default="te", help="which evaluation mode's success")
-    parser.add_argument("--out", type=Path, default=None, help="also write the table and the test as JSON")
+    parser.add_argument("--control", default=None, help="the separate policies' row (default: the only merged one)")
+    parser.add_argument("--out", type=Path, default=None, help="also write the tables and the tests as JSON")
     args = parser.parse_args(argv)
     if not args.folder.is_dir():
         raise SystemExit(f"error: {args.folder} is not a study folder; run a study (scripts/six_tasks.sh) first")
     result = fit_vs_success(args.folder, args.mode)
     print(markdown(result))
+    rows = load_study(args.folder)
+    tasks = registry_order(t for row in rows.values() for t in row.runs)
+    result["gap_to_separate"] = {}
+    if args.control is None and not separate_rows(rows, tasks):
+        print("\nNo separate row covers every task: the gap to separate is left out (--control names a row).")
+    else:
+        for at in ("final", "evaluated"):
+            result["gap_to_separate"][at] = gap_to_separate(args.folder, args.mode, args.control, at)
+            print("\n" + gap_markdown(result["gap_to_separate"][at]))
     if args.out:
         args.out.write_text(json.dumps(result, indent=1) + "\n")
     return 0

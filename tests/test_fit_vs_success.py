@@ -69,3 +69,61 @@ def test_a_seed_without_validation_curves_is_shown_and_left_out_of_the_test(tmp_
     assert json.loads(out.read_text())["mode"] == "no_te"
     with pytest.raises(SystemExit, match="is not a study folder"):
         fit.main([str(tmp_path / "missing")])
+
+
+def _gap_run(folder: Path, row: str, seed: int, tasks: list[str], success: list[float], l1: list[float]) -> None:
+    """A run evaluated at step 500 whose validation L1 goes on to ``l1`` at its final step 3000."""
+    _run(folder, row, seed, tasks, success, None)
+    for i, value in enumerate(l1):
+        (folder / row / f"seed{seed}" / "metrics" / "val" / f"l1_task{i}.csv").write_text(f"500,0.2\n3000,{value}\n")
+
+
+def _gap_study(folder: Path) -> None:
+    # Control: one separate run per task, L1 0.05, success 0.5. Three multi-task rows whose gaps, centred on each
+    # row's mean over tasks, are distinct and whose success gaps fall as 5x their fit gaps rise (within rows
+    # rho = -1), and whose mean gaps fall the same way between rows (B fits best and loses least, C worst).
+    for task in TASKS:
+        _gap_run(folder, f"act_separate_{task}_six", 0, [task], [0.5], [0.05])
+    _gap_run(folder, "row_a", 0, TASKS, [0.7, 0.75, 0.55], [0.04, 0.06, 0.10])  # fit gaps 0, 0.01, 0.05
+    _gap_run(folder, "row_a", 1, TASKS, [0.9, 0.75, 0.55], [0.06, 0.06, 0.10])
+    _gap_run(folder, "row_b", 0, TASKS, [0.95, 0.75, 0.7], [0.03, 0.07, 0.08])
+    _gap_run(folder, "row_c", 0, TASKS, [0.425, 0.28, 0.195], [0.055, 0.084, 0.101])
+
+
+def test_a_row_loses_against_separate_where_it_fits_worse_than_separate(tmp_path):
+    _gap_study(tmp_path)
+    result = fit.gap_to_separate(tmp_path, permutations=4000)
+    assert result["control"]["row"] == "act_separate_six" and result["control"]["val_l1"] == [0.05] * 3
+    row_a = next(c for c in result["rows"] if c["row"] == "row_a")
+    assert row_a["seeds"] == [2, 2, 2]  # means over the row's seeds, at the final step (0.2 at step 500 unread)
+    assert row_a["fit_gap"] == pytest.approx([0.0, 0.01, 0.05]) and row_a["success_gap"] == pytest.approx(
+        [0.3, 0.25, 0.05]
+    )
+    within, between = result["within_rows"], result["between_rows"]
+    assert within["spearman"] == pytest.approx(-1.0) and within["orders"] == 6 and within["cells"] == 9
+    assert within["p_two_sided"] == pytest.approx(1 / 6)  # only the identity of the 3 tasks' 6 orders
+    assert between["spearman"] == pytest.approx(-1.0) and abs(between["p_two_sided"] - 2 / 6) < 0.03
+    table = fit.gap_markdown(result)
+    assert "| row_a | 2, 2, 2 | +0.0000 / +0.30 | +0.0100 / +0.25 | +0.0500 / +0.05 | +0.0200 / +0.20 |" in table
+    at_evaluated = fit.gap_to_separate(tmp_path, at="evaluated", permutations=200)  # every run's L1 at 500: 0.2
+    assert all(g == pytest.approx(0.0) for c in at_evaluated["rows"] for g in c["fit_gap"])
+    assert at_evaluated["within_rows"]["spearman"] is None  # nothing to rank: said so, not NaN
+    assert "undefined (a gap is the same everywhere)" in fit.gap_markdown(at_evaluated)
+
+
+def test_the_control_must_be_one_row_of_separate_runs(tmp_path):
+    _gap_study(tmp_path)
+    for task in TASKS:  # a second separate row (another capacity) makes the control ambiguous
+        _gap_run(tmp_path, f"act_separate_{task}_wide", 0, [task], [0.6], [0.04])
+    with pytest.raises(SystemExit, match=r"ambiguous \(act_separate_six, act_separate_wide\); name it with --control"):
+        fit.gap_to_separate(tmp_path)
+    assert (
+        fit.gap_to_separate(tmp_path, control="act_separate_wide", permutations=200)["control"]["val_l1"] == [0.04] * 3
+    )
+    with pytest.raises(SystemExit, match="no row 'act_separate' in the study"):
+        fit.gap_to_separate(tmp_path, control="act_separate")
+    out = tmp_path / "fit.json"
+    assert fit.main([str(tmp_path), "--control", "act_separate_six", "--out", str(out)]) == 0
+    written = json.loads(out.read_text())
+    assert set(written["gap_to_separate"]) == {"final", "evaluated"}
+    assert written["gap_to_separate"]["final"]["within_rows"]["spearman"] == pytest.approx(-1.0)

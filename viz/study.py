@@ -64,6 +64,8 @@ class Run:
     """The run's last training step (its recipe's ``train.steps``; None in a report without the recipe)."""
     curve_episodes: dict[str, dict[int, float]] = field(default_factory=dict)
     """task -> {step: episodes behind that selection point} (``eval/episodes_<task>.csv``)."""
+    path: Path | None = None
+    """The run's folder (``<row>/seed<k>``: its metrics and eval.json)."""
 
 
 @dataclass
@@ -110,7 +112,9 @@ def load_study(folder: Path) -> dict[str, Row]:
             episodes[task] = dict(read_curve(counts)) if not last else {}
         summary = {t: report["summary"][t] for t in own}
         final = ((report.get("recipe") or {}).get("train") or {}).get("steps")
-        run = Run(seed, summary, curves, report.get("checkpoint_step"), report.get("confusion"), final, episodes)
+        run = Run(
+            seed, summary, curves, report.get("checkpoint_step"), report.get("confusion"), final, episodes, run_dir
+        )
         row = rows.setdefault(row_name, Row(row_name))
         for task in own:
             row.runs.setdefault(task, []).append(run)
@@ -139,7 +143,9 @@ def _selected_at_the_end_is_last(rows: dict[str, Row]) -> None:
                 if final is not None and run.step == final and run.seed not in seeds:
                     if id(run) not in joined:
                         te = {t: {"te": modes["te"]} for t, modes in run.summary.items() if "te" in modes}
-                        joined[id(run)] = Run(run.seed, te, {t: [] for t in run.curves}, run.step, run.confusion, final)
+                        joined[id(run)] = Run(
+                            run.seed, te, {t: [] for t in run.curves}, run.step, run.confusion, final, path=run.path
+                        )
                     last_runs.append(joined[id(run)])
             if last_runs:
                 last_row.runs[task] = sorted(last_runs, key=lambda r: r.seed)
