@@ -78,9 +78,8 @@ def fit_vs_success(folder: Path, mode: str = "te", permutations: int = PERMUTATI
         seeds = sorted(runs)
         l1 = []  # per seed, per task: each run's eval.json read once for its task order
         for s in seeds:
-            run_dir = folder / name / f"seed{s}"
-            trained = json.loads((run_dir / "eval.json").read_text())["recipe"]["data"]["tasks"]
-            l1.append([val_l1_at(run_dir, trained.index(task), runs[s].step) for task in tasks])
+            trained = trained_tasks(runs[s].path)
+            l1.append([val_l1_at(runs[s].path, trained.index(task), runs[s].step) for task in tasks])
         for t, task in enumerate(tasks):
             l1s, successes = [row_l1[t] for row_l1 in l1], [float(v) for v in success[:, t]]
             table.append({"row": name, "task": task, "seeds": seeds, "val_l1": l1s, "success": successes})
