@@ -32,7 +32,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # viz/ (run as a script from anywhere)
 
-from viz.metrics import read_curve
+from viz.metrics import read_curve, scalars
 from viz.study import MODES, Row, load_study, seed_by_task
 from viz.task_style import registry_order, task_label
 
@@ -42,7 +42,7 @@ PERMUTATIONS = 20000
 def val_l1_at(run: Path, task_index: int, step: int | None) -> float | None:
     """The run's validation L1 of one task at the last logged step <= ``step`` (the evaluated checkpoint's;
     its last logged point when the step is unknown); None when the run never logged it."""
-    curve = read_curve(run / "metrics" / "val" / f"l1_task{task_index}.csv")
+    curve = read_curve(scalars(run) / "val" / f"l1_task{task_index}.csv")
     points = [(s, v) for s, v in curve if step is None or s <= step]
     return points[-1][1] if points else None
 
@@ -220,6 +220,47 @@ def gap_markdown(result: dict) -> str:
     return "\n".join(lines)
 
 
+def _mean_l1_curve(row: Row, task: str) -> dict[int, float]:
+    """A row's validation L1 curve of one task, the mean over its seeds at the steps every seed logged."""
+    curves = [dict(read_curve(scalars(r.path) / "val" / f"l1_task{trained_tasks(r.path).index(task)}.csv"))
+              for r in row.runs.get(task, []) if r.path is not None]  # fmt: skip
+    steps = sorted(set.intersection(*(set(c) for c in curves))) if curves else []
+    return {s: float(np.mean([c[s] for c in curves])) for s in steps}
+
+
+def fit_ratio_curves(folder: Path, control: str | None = None) -> dict:
+    """Per multi-task row and task, its validation L1 over the control's at every step both logged: does the
+    fit gap close as training goes on (a ratio falling to 1) or hold (a ratio that stays)?"""
+    rows = load_study(folder)
+    tasks = registry_order(t for row in rows.values() for t in row.runs)
+    name = control_row(rows, tasks, control)
+    reference = {task: _mean_l1_curve(rows[name], task) for task in tasks}
+    ratios = {}
+    for row_name, row in rows.items():
+        if row_name == name or row_name.endswith("@last") or not set(row.runs) >= set(tasks):
+            continue
+        per_task = {}
+        for task in tasks:
+            curve = _mean_l1_curve(row, task)
+            per_task[task] = {s: v / reference[task][s] for s, v in curve.items() if s in reference[task]}
+        ratios[row_name] = per_task
+    return {"control": name, "tasks": tasks, "ratios": ratios}
+
+
+def ratio_markdown(result: dict, every: int = 500) -> str:
+    steps = sorted(
+        {s for per_task in result["ratios"].values() for c in per_task.values() for s in c if s % every == 0}
+    )
+    header = " | ".join(map(str, steps))
+    lines = [f"Validation L1 over `{result['control']}`'s (means over seeds), by step:", "",
+             f"| row | task | {header} |", "| --- | --- | " + " | ".join("---" for _ in steps) + " |"]  # fmt: skip
+    for row_name, per_task in result["ratios"].items():
+        for task in result["tasks"]:
+            values = " | ".join(f"{per_task[task][s]:.2f}" if s in per_task[task] else "-" for s in steps)
+            lines.append(f"| {row_name} | {task_label(task)} | {values} |")
+    return "\n".join(lines)
+
+
 def markdown(result: dict) -> str:
     lines = [f"| row | task | seeds | validation L1 at the evaluated step | success {MODES[result['mode']]} |",
              "| --- | --- | --- | --- | --- |"]  # fmt: skip
@@ -256,6 +297,8 @@ def main(argv: list[str] | None = None) -> int:
         for at in ("final", "evaluated"):
             result["gap_to_separate"][at] = gap_to_separate(args.folder, args.mode, args.control, at)
             print("\n" + gap_markdown(result["gap_to_separate"][at]))
+        result["fit_ratio_curves"] = fit_ratio_curves(args.folder, args.control)
+        print("\n" + ratio_markdown(result["fit_ratio_curves"]))
     if args.out:
         args.out.write_text(json.dumps(result, indent=1) + "\n")
     return 0

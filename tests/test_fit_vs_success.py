@@ -111,6 +111,14 @@ def test_a_row_loses_against_separate_where_it_fits_worse_than_separate(tmp_path
     assert "undefined (a gap is the same everywhere)" in fit.gap_markdown(at_evaluated)
 
 
+def test_the_fit_ratio_curve_says_whether_the_gap_closes_with_training(tmp_path):
+    _gap_study(tmp_path)  # every run: L1 0.2 at step 500; at 3000 row A 0.05 / 0.06 / 0.10, the control 0.05
+    result = fit.fit_ratio_curves(tmp_path)
+    assert result["control"] == "act_separate_six" and sorted(result["ratios"]) == ["row_a", "row_b", "row_c"]
+    assert result["ratios"]["row_a"]["stack_cube"] == pytest.approx({500: 1.0, 3000: 2.0})
+    assert "| row_a | Transfer Cube | 1.00 | 1.20 |" in fit.ratio_markdown(result)
+
+
 def test_the_control_must_be_one_row_of_separate_runs(tmp_path):
     _gap_study(tmp_path)
     for task in TASKS:  # a second separate row (another capacity) makes the control ambiguous
@@ -125,5 +133,7 @@ def test_the_control_must_be_one_row_of_separate_runs(tmp_path):
     out = tmp_path / "fit.json"
     assert fit.main([str(tmp_path), "--control", "act_separate_six", "--out", str(out)]) == 0
     written = json.loads(out.read_text())
-    assert set(written["gap_to_separate"]) == {"final", "evaluated"}
+    assert (
+        set(written["gap_to_separate"]) == {"final", "evaluated"} and "row_a" in written["fit_ratio_curves"]["ratios"]
+    )
     assert written["gap_to_separate"]["final"]["within_rows"]["spearman"] == pytest.approx(-1.0)
