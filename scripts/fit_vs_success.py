@@ -17,7 +17,8 @@ gaps, whether rows that fit worse lose more (rows permuted); and within rows (ea
 over tasks), whether a row loses most where it fits worst, its p-value from permuting the tasks' success gaps
 with ONE permutation for every row (exactly, over all orders), as rows share their tasks and their control. The
 fit gap is taken at each run's final step (the fit its recipe reached, whichever checkpoint the selection
-picked) and at the evaluated step.
+picked) and at the evaluated step. Last, per row and task, the ratio of its validation L1 curve to the
+control's, step by step: a gap that closes as training goes on falls towards 1, one that holds stays.
 """
 
 from __future__ import annotations
