@@ -155,8 +155,9 @@ def gap_to_separate(folder: Path, mode: str = "te", control: str | None = None, 
     if reference is None:
         raise SystemExit(f"error: the control row {name} lacks validation L1 or {MODES[mode]} success on a task")
     cells, fit_gap, success_gap = [], [], []
+    separate = set(separate_rows(rows, tasks)) | {name}  # the control, and other separate rows: not multi-task
     for row_name, row in rows.items():
-        means = None if row_name == name or row_name.endswith("@last") else _row_means(row, tasks, mode, at)
+        means = None if row_name in separate or row_name.endswith("@last") else _row_means(row, tasks, mode, at)
         if means is None or not set(row.runs) >= set(tasks):
             continue
         l1s, successes, seeds = means
@@ -236,9 +237,10 @@ def fit_ratio_curves(folder: Path, control: str | None = None) -> dict:
     tasks = registry_order(t for row in rows.values() for t in row.runs)
     name = control_row(rows, tasks, control)
     reference = {task: _mean_l1_curve(rows[name], task) for task in tasks}
+    separate = set(separate_rows(rows, tasks)) | {name}
     ratios = {}
     for row_name, row in rows.items():
-        if row_name == name or row_name.endswith("@last") or not set(row.runs) >= set(tasks):
+        if row_name in separate or row_name.endswith("@last") or not set(row.runs) >= set(tasks):
             continue
         per_task = {}
         for task in tasks:

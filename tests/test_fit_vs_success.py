@@ -125,9 +125,9 @@ def test_the_control_must_be_one_row_of_separate_runs(tmp_path):
         _gap_run(tmp_path, f"act_separate_{task}_wide", 0, [task], [0.6], [0.04])
     with pytest.raises(SystemExit, match=r"ambiguous \(act_separate_six, act_separate_wide\); name it with --control"):
         fit.gap_to_separate(tmp_path)
-    assert (
-        fit.gap_to_separate(tmp_path, control="act_separate_wide", permutations=200)["control"]["val_l1"] == [0.04] * 3
-    )
+    wide = fit.gap_to_separate(tmp_path, control="act_separate_wide", permutations=200)
+    assert wide["control"]["val_l1"] == [0.04] * 3
+    assert [c["row"] for c in wide["rows"]] == ["row_a", "row_b", "row_c"]  # not the other separate row
     with pytest.raises(SystemExit, match="no row 'act_separate' in the study"):
         fit.gap_to_separate(tmp_path, control="act_separate")
     out = tmp_path / "fit.json"
