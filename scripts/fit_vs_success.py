@@ -63,11 +63,12 @@ def spearman(x: np.ndarray, y: np.ndarray) -> np.ndarray:
         return (rx * ry).sum(axis=-1) / np.sqrt((rx**2).sum(axis=-1) * (ry**2).sum(axis=-1))
 
 
-def fit_vs_success(folder: Path, mode: str = "te", permutations: int = PERMUTATIONS, seed: int = 0) -> dict:
+def fit_vs_success(folder: Path, mode: str = "te", permutations: int = PERMUTATIONS, seed: int = 0,
+                   rows: dict[str, Row] | None = None) -> dict:  # fmt: skip
     """Per multi-task row with >= 2 seeds: per task and seed, validation L1 and success; over all of them the
     rank correlation of their deviations from the (row, task) mean and its permutation p-value (two-sided)."""
-    rows = load_study(folder)
-    tasks = registry_order(t for row in rows.values() for t in row.runs)
+    rows = load_study(folder) if rows is None else rows
+    tasks = study_tasks(rows)
     table, groups = [], []  # groups: one (L1 deviations, success deviations) per (row, task)
     for name, row in rows.items():
         found = seed_by_task(row, tasks, mode)
@@ -77,10 +78,7 @@ def fit_vs_success(folder: Path, mode: str = "te", permutations: int = PERMUTATI
         runs = {r.seed: r for r in row.runs[tasks[0]] if mode in r.summary[tasks[0]]}
         assert len(runs) == len(success), "a multi-task row's runs are the same for every task"
         seeds = sorted(runs)
-        l1 = []  # per seed, per task: each run's eval.json read once for its task order
-        for s in seeds:
-            trained = trained_tasks(runs[s].path)
-            l1.append([val_l1_at(runs[s].path, trained.index(task), runs[s].step) for task in tasks])
+        l1 = [[val_l1_at(runs[s].path, runs[s].trained.index(task), runs[s].step) for task in tasks] for s in seeds]
         for t, task in enumerate(tasks):
             l1s, successes = [row_l1[t] for row_l1 in l1], [float(v) for v in success[:, t]]
             table.append({"row": name, "task": task, "seeds": seeds, "val_l1": l1s, "success": successes})
@@ -98,10 +96,9 @@ def fit_vs_success(folder: Path, mode: str = "te", permutations: int = PERMUTATI
     return {"mode": mode, "cells": table, "pairs": len(x), "groups": len(groups), "spearman": rho, "p_two_sided": p}
 
 
-def trained_tasks(run_dir: Path) -> list[str]:
-    """The tasks a run was trained on, in its recipe's order (the index of its ``l1_task<i>`` curves)."""
-    report = json.loads((run_dir / "eval.json").read_text())
-    return report["recipe"]["data"]["tasks"]
+def study_tasks(rows: dict[str, Row]) -> list[str]:
+    """Every task any row reports, in the registry's order."""
+    return registry_order(t for row in rows.values() for t in row.runs)
 
 
 def separate_rows(rows: dict[str, Row], tasks: list[str]) -> list[str]:
@@ -133,7 +130,7 @@ def _row_means(row: Row, tasks: list[str], mode: str, at: str) -> tuple[list[flo
         for run in row.runs.get(task, []):
             if mode not in run.summary[task] or run.path is None:
                 continue
-            l1 = val_l1_at(run.path, trained_tasks(run.path).index(task), run.step if at == "evaluated" else None)
+            l1 = val_l1_at(run.path, run.trained.index(task), run.step if at == "evaluated" else None)
             if l1 is not None:
                 pairs.append((l1, run.summary[task][mode]["success"]["mean"]))
         if not pairs:
@@ -145,11 +142,12 @@ def _row_means(row: Row, tasks: list[str], mode: str, at: str) -> tuple[list[flo
 
 
 def gap_to_separate(folder: Path, mode: str = "te", control: str | None = None, at: str = "final",
-                    permutations: int = PERMUTATIONS, seed: int = 0) -> dict:  # fmt: skip
+                    permutations: int = PERMUTATIONS, seed: int = 0,
+                    rows: dict[str, Row] | None = None) -> dict:  # fmt: skip
     """Per multi-task row and task, the fit gap and the success gap to the control; the between-rows and the
     within-rows rank correlations of the two, with their permutation p-values (two-sided)."""
-    rows = load_study(folder)
-    tasks = registry_order(t for row in rows.values() for t in row.runs)
+    rows = load_study(folder) if rows is None else rows
+    tasks = study_tasks(rows)
     name = control_row(rows, tasks, control)
     reference = _row_means(rows[name], tasks, mode, at)
     if reference is None:
@@ -158,7 +156,7 @@ def gap_to_separate(folder: Path, mode: str = "te", control: str | None = None, 
     separate = set(separate_rows(rows, tasks)) | {name}  # the control, and other separate rows: not multi-task
     for row_name, row in rows.items():
         means = None if row_name in separate or row_name.endswith("@last") else _row_means(row, tasks, mode, at)
-        if means is None or not set(row.runs) >= set(tasks):
+        if means is None:  # the control or another separate row, @last, or a task without a run
             continue
         l1s, successes, seeds = means
         fit_gap.append(np.subtract(l1s, reference[0]))
@@ -224,17 +222,17 @@ def gap_markdown(result: dict) -> str:
 
 def _mean_l1_curve(row: Row, task: str) -> dict[int, float]:
     """A row's validation L1 curve of one task, the mean over its seeds at the steps every seed logged."""
-    curves = [dict(read_curve(scalars(r.path) / "val" / f"l1_task{trained_tasks(r.path).index(task)}.csv"))
+    curves = [dict(read_curve(scalars(r.path) / "val" / f"l1_task{r.trained.index(task)}.csv"))
               for r in row.runs.get(task, []) if r.path is not None]  # fmt: skip
     steps = sorted(set.intersection(*(set(c) for c in curves))) if curves else []
     return {s: float(np.mean([c[s] for c in curves])) for s in steps}
 
 
-def fit_ratio_curves(folder: Path, control: str | None = None) -> dict:
+def fit_ratio_curves(folder: Path, control: str | None = None, rows: dict[str, Row] | None = None) -> dict:
     """Per multi-task row and task, its validation L1 over the control's at every step both logged: does the
     fit gap close as training goes on (a ratio falling to 1) or hold (a ratio that stays)?"""
-    rows = load_study(folder)
-    tasks = registry_order(t for row in rows.values() for t in row.runs)
+    rows = load_study(folder) if rows is None else rows
+    tasks = study_tasks(rows)
     name = control_row(rows, tasks, control)
     reference = {task: _mean_l1_curve(rows[name], task) for task in tasks}
     separate = set(separate_rows(rows, tasks)) | {name}
@@ -289,18 +287,17 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if not args.folder.is_dir():
         raise SystemExit(f"error: {args.folder} is not a study folder; run a study (scripts/six_tasks.sh) first")
-    result = fit_vs_success(args.folder, args.mode)
+    rows = load_study(args.folder)  # once, for every analysis below
+    result = fit_vs_success(args.folder, args.mode, rows=rows)
     print(markdown(result))
-    rows = load_study(args.folder)
-    tasks = registry_order(t for row in rows.values() for t in row.runs)
     result["gap_to_separate"] = {}
-    if args.control is None and not separate_rows(rows, tasks):
+    if args.control is None and not separate_rows(rows, study_tasks(rows)):
         print("\nNo separate row covers every task: the gap to separate is left out (--control names a row).")
     else:
         for at in ("final", "evaluated"):
-            result["gap_to_separate"][at] = gap_to_separate(args.folder, args.mode, args.control, at)
+            result["gap_to_separate"][at] = gap_to_separate(args.folder, args.mode, args.control, at, rows=rows)
             print("\n" + gap_markdown(result["gap_to_separate"][at]))
-        result["fit_ratio_curves"] = fit_ratio_curves(args.folder, args.control)
+        result["fit_ratio_curves"] = fit_ratio_curves(args.folder, args.control, rows=rows)
         print("\n" + ratio_markdown(result["fit_ratio_curves"]))
     if args.out:
         args.out.write_text(json.dumps(result, indent=1) + "\n")

@@ -66,6 +66,8 @@ class Run:
     """task -> {step: episodes behind that selection point} (``eval/episodes_<task>.csv``)."""
     path: Path | None = None
     """The run's folder (``<row>/seed<k>``: its metrics and eval.json)."""
+    trained: list[str] = field(default_factory=list)
+    """The tasks it was trained on, in its recipe's order (the ``<i>`` of its ``l1_task<i>`` curves)."""
 
 
 @dataclass
@@ -73,6 +75,11 @@ class Row:
     name: str
     runs: dict[str, list[Run]] = field(default_factory=dict)
     """task -> runs (a merged separate row has different runs per task)."""
+
+
+def trained_tasks(report: dict) -> list[str]:
+    """The tasks a run was trained on: its recipe's ``data.tasks``, else the ones it was evaluated on."""
+    return (report.get("recipe") or {}).get("data", {}).get("tasks") or list(report["summary"])
 
 
 def _row_and_task(name: str, report: dict) -> tuple[str, list[str]]:
@@ -83,7 +90,7 @@ def _row_and_task(name: str, report: dict) -> tuple[str, list[str]]:
     (``act_separate_six``); any other run is its own row, for every task it was evaluated on.
     """
     evaluated = list(report["summary"])
-    trained = (report.get("recipe") or {}).get("data", {}).get("tasks") or evaluated
+    trained = trained_tasks(report)
     if len(trained) == 1 and trained[0] in evaluated:
         row = re.sub(rf"_{re.escape(trained[0])}(?=_|$)", "", name, count=1)
         if row != name:
@@ -112,9 +119,8 @@ def load_study(folder: Path) -> dict[str, Row]:
             episodes[task] = dict(read_curve(counts)) if not last else {}
         summary = {t: report["summary"][t] for t in own}
         final = ((report.get("recipe") or {}).get("train") or {}).get("steps")
-        run = Run(
-            seed, summary, curves, report.get("checkpoint_step"), report.get("confusion"), final, episodes, run_dir
-        )
+        run = Run(seed, summary, curves, report.get("checkpoint_step"), report.get("confusion"), final, episodes,
+                  run_dir, trained_tasks(report))  # fmt: skip
         row = rows.setdefault(row_name, Row(row_name))
         for task in own:
             row.runs.setdefault(task, []).append(run)
@@ -143,9 +149,8 @@ def _selected_at_the_end_is_last(rows: dict[str, Row]) -> None:
                 if final is not None and run.step == final and run.seed not in seeds:
                     if id(run) not in joined:
                         te = {t: {"te": modes["te"]} for t, modes in run.summary.items() if "te" in modes}
-                        joined[id(run)] = Run(
-                            run.seed, te, {t: [] for t in run.curves}, run.step, run.confusion, final, path=run.path
-                        )
+                        joined[id(run)] = Run(run.seed, te, {t: [] for t in run.curves}, run.step, run.confusion,
+                                              final, path=run.path, trained=run.trained)  # fmt: skip
                     last_runs.append(joined[id(run)])
             if last_runs:
                 last_row.runs[task] = sorted(last_runs, key=lambda r: r.seed)
