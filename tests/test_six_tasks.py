@@ -11,7 +11,7 @@ import pytest
 import torch
 from tensordict import TensorDict
 
-from maeact.config import load_recipe
+from maeact.config import load_recipe, to_dict
 from maeact.data.collect import collect
 from maeact.envs.tasks import TASKS, get_task
 from maeact.losses import build_loss
@@ -107,6 +107,22 @@ def test_six_task_recipes_are_the_study_scale_on_the_registry(name):
     expected = row or ("act_separate", "positional", "shared", False)
     assert (r.paper_row, m.queries, m.heads, r.loss.latent) == expected
     assert m.has_prototype == (name != "mini/act_unified_six" and name in UNIFIED)
+
+
+# A row's prepared scale variants: the row itself with one base on top (the keys it changes, nothing else).
+SCALE_VARIANTS = {
+    "mini/mae_act_ukh_detach_d512_six": ("mini/mae_act_ukh_detach_six", ["model.hidden_dim=512", "model.ff_dim=2048"]),
+    "mini/mae_act_ukh_detach_long_six": ("mini/mae_act_ukh_detach_six", ["train.steps=12000", "train.eval_every=1000"]),
+}  # fmt: skip
+
+
+@pytest.mark.parametrize("name", sorted(SCALE_VARIANTS))
+def test_six_task_scale_variants_change_only_their_scale(name):
+    row, overrides = SCALE_VARIANTS[name]
+    variant, expected = to_dict(load_recipe(name)), to_dict(load_recipe(row, overrides))
+    assert variant.pop("name") == name and variant.pop("description")
+    expected.pop("name"), expected.pop("description")
+    assert variant == expected
 
 
 def test_six_task_mae_act_banks_take_n_from_the_tasks():
