@@ -45,6 +45,7 @@ CASES = (  # name, recipe, render size, recipe overrides
     ("mini state-only D 128 (no rendering)", "mini/act_separate_transfer_cube", (480, 640), D128),
     ("mini images 60x80, rendered at 480x640", "mini/act_separate_transfer_cube_images", (480, 640), ()),
     ("mini images 60x80, rendered at 120x160", "mini/act_separate_transfer_cube_images", (120, 160), ()),
+    ("six-task MAE-ACT U+K+H D 256 (no rendering)", "mini/mae_act_ukh_detach_six", (480, 640), ()),
 )
 
 

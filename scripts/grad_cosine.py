@@ -7,6 +7,14 @@ balanced training batches takes the gradient of every task's share of the loss (
 ``train.grad_method=pcgrad`` uses) w.r.t. all parameters and prints the mean pairwise cosine, its spread, and
 the fraction of batches where the tasks conflict (cosine < 0). ``train.grad_cosine_every`` logs the same
 quantity during training; this script measures it on a finished checkpoint (the EMA weights unless ``--raw``).
+
+Per task (``tasks`` in the JSON, a table on stderr) it also says which tasks the shared update serves: each task's
+gradient norm, its cosine with the other tasks' summed gradient (negative: to first order the rest of the batch
+undoes this task's step) and with the whole sum (the direction plain summation, Eq. 17, follows), and the mean
+cosine with each other task (``pairwise``). A task that fits worst against its own separate policy and whose
+gradient the others' sum opposes or drowns (a small norm) loses to interference; one the sum serves as well as
+the rest does not. These are raw gradients: Adam rescales each coordinate, so they say where the step points
+before that rescaling.
 """
 
 from __future__ import annotations
@@ -14,8 +22,10 @@ from __future__ import annotations
 import argparse
 import json
 import statistics
+import sys
 
 import torch
+from tqdm import tqdm
 
 from maeact.checkpoint import read_checkpoint, recipe_from_dict
 from maeact.data.dataset import TaskDatasets
@@ -44,9 +54,19 @@ def main() -> None:
     batches = data.batches("train", recipe.train.batch_size, generator=torch.Generator().manual_seed(args.seed))
     torch.manual_seed(args.seed)
     cosines = []
-    for _ in range(args.batches):
+    n = len(data.tasks)
+    pairwise, norms, with_others, with_sum = torch.zeros(n, n), torch.zeros(n), torch.zeros(n), torch.zeros(n)
+    conflicts = torch.zeros(n, n)  # batches in which the pair's cosine is negative (what PCGrad would project)
+    for _ in tqdm(range(args.batches), desc="batches", unit="batch", file=sys.stderr):
         grads = task_gradients(loss(next(batches))["task_losses"], params)
         cosines.append(float(mean_pairwise_cosine(grads)))
+        batch = alignment(grads)
+        pairwise += batch["pairwise"]
+        conflicts += batch["pairwise"] < 0
+        norms += batch["grad_norm"]
+        with_others += batch["cosine_with_others"]
+        with_sum += batch["cosine_with_sum"]
+    count = args.batches
     result = {
         "checkpoint": args.ckpt,
         "step": payload["step"],
@@ -55,8 +75,49 @@ def main() -> None:
         "cosine_mean": statistics.fmean(cosines),
         "cosine_std": statistics.pstdev(cosines),
         "conflict_share": sum(c < 0 for c in cosines) / len(cosines),
+        "tasks": {
+            task: {
+                "grad_norm": float(norms[i] / count),
+                "cosine_with_others": float(with_others[i] / count),
+                "cosine_with_sum": float(with_sum[i] / count),
+                "pairwise": {other: float(pairwise[i, j] / count) for j, other in enumerate(data.tasks) if j != i},
+                "conflict_share": {
+                    other: float(conflicts[i, j] / count) for j, other in enumerate(data.tasks) if j != i
+                },
+            }
+            for i, task in enumerate(data.tasks)
+        },
     }
+    print(_task_table(result["tasks"]), file=sys.stderr)
     print(json.dumps(result))
+
+
+def alignment(grads: list[torch.Tensor]) -> dict[str, torch.Tensor]:
+    """One batch's per-task figures from the tasks' flat gradients: ``pairwise`` [T, T] cosines, ``grad_norm``
+    [T], and [T] cosines of each gradient with the sum of the others' (``cosine_with_others``) and with the sum of
+    all (``cosine_with_sum``)."""
+    stacked = torch.stack(grads)  # [tasks, parameters]
+    total = stacked.sum(0)
+    unit = stacked / stacked.norm(dim=1, keepdim=True).clamp_min(1e-12)
+    cosine = torch.nn.functional.cosine_similarity
+    return {
+        "pairwise": unit @ unit.T,
+        "grad_norm": stacked.norm(dim=1),
+        "cosine_with_others": torch.stack([cosine(g, total - g, dim=0) for g in stacked]),
+        "cosine_with_sum": torch.stack([cosine(g, total, dim=0) for g in stacked]),
+    }
+
+
+def _task_table(tasks: dict[str, dict]) -> str:
+    names = list(tasks)
+    pairs = " | ".join(f"{o} (share < 0)" for o in names)
+    head = f"| task | grad norm | cos with the others' sum | cos with the sum | {pairs} |"
+    lines = [head, "|" + " --- |" * (4 + len(names))]
+    for task, row in tasks.items():
+        cells = [f"{row['pairwise'][o]:+.3f} ({row['conflict_share'][o]:.2f})" if o != task else "-" for o in names]
+        lines.append(f"| {task} | {row['grad_norm']:.3g} | {row['cosine_with_others']:+.3f} | "
+                     f"{row['cosine_with_sum']:+.3f} | " + " | ".join(cells) + " |")  # fmt: skip
+    return "\n".join(lines)
 
 
 if __name__ == "__main__":
