@@ -31,7 +31,7 @@ from maeact.checkpoint import read_checkpoint, recipe_from_dict
 from maeact.data.dataset import TaskDatasets
 from maeact.losses import build_loss
 from maeact.modules import build_policy
-from maeact.training.stepper import mean_pairwise_cosine, task_gradients
+from maeact.training.stepper import task_gradients
 
 
 def main() -> None:
@@ -53,20 +53,14 @@ def main() -> None:
     params = [p for p in policy.parameters() if p.requires_grad]
     batches = data.batches("train", recipe.train.batch_size, generator=torch.Generator().manual_seed(args.seed))
     torch.manual_seed(args.seed)
-    cosines = []
-    n = len(data.tasks)
-    pairwise, norms, with_others, with_sum = torch.zeros(n, n), torch.zeros(n), torch.zeros(n), torch.zeros(n)
-    conflicts = torch.zeros(n, n)  # batches in which the pair's cosine is negative (what PCGrad would project)
+    cosines, mean = [], {}  # per batch: the mean pairwise cosine; over batches: the mean of each alignment figure
+    upper = torch.ones(len(data.tasks), len(data.tasks), dtype=torch.bool).triu(1)  # each pair once
     for _ in tqdm(range(args.batches), desc="batches", unit="batch", file=sys.stderr):
-        grads = task_gradients(loss(next(batches))["task_losses"], params)
-        cosines.append(float(mean_pairwise_cosine(grads)))
-        batch = alignment(grads)
-        pairwise += batch["pairwise"]
-        conflicts += batch["pairwise"] < 0
-        norms += batch["grad_norm"]
-        with_others += batch["cosine_with_others"]
-        with_sum += batch["cosine_with_sum"]
-    count = args.batches
+        batch = alignment(task_gradients(loss(next(batches))["task_losses"], params))
+        cosines.append(float(batch["pairwise"][upper].mean()))  # = mean_pairwise_cosine, from the same matrix
+        batch["conflict_share"] = (batch["pairwise"] < 0).float()  # the batches PCGrad would project the pair in
+        for key, value in batch.items():
+            mean[key] = mean.get(key, 0) + value / args.batches
     result = {
         "checkpoint": args.ckpt,
         "step": payload["step"],
@@ -75,18 +69,7 @@ def main() -> None:
         "cosine_mean": statistics.fmean(cosines),
         "cosine_std": statistics.pstdev(cosines),
         "conflict_share": sum(c < 0 for c in cosines) / len(cosines),
-        "tasks": {
-            task: {
-                "grad_norm": float(norms[i] / count),
-                "cosine_with_others": float(with_others[i] / count),
-                "cosine_with_sum": float(with_sum[i] / count),
-                "pairwise": {other: float(pairwise[i, j] / count) for j, other in enumerate(data.tasks) if j != i},
-                "conflict_share": {
-                    other: float(conflicts[i, j] / count) for j, other in enumerate(data.tasks) if j != i
-                },
-            }
-            for i, task in enumerate(data.tasks)
-        },
+        "tasks": _per_task(mean, data.tasks),
     }
     print(_task_table(result["tasks"]), file=sys.stderr)
     print(json.dumps(result))
@@ -106,6 +89,16 @@ def alignment(grads: list[torch.Tensor]) -> dict[str, torch.Tensor]:
         "cosine_with_others": torch.stack([cosine(g, total - g, dim=0) for g in stacked]),
         "cosine_with_sum": torch.stack([cosine(g, total, dim=0) for g in stacked]),
     }
+
+
+def _per_task(mean: dict[str, torch.Tensor], tasks: list[str]) -> dict[str, dict]:
+    """The JSON's ``tasks``: each task's own figures, and its figures against every other task by name."""
+    out = {}
+    for i, task in enumerate(tasks):
+        others = [(j, other) for j, other in enumerate(tasks) if j != i]
+        out[task] = {key: float(mean[key][i]) for key in ("grad_norm", "cosine_with_others", "cosine_with_sum")}
+        out[task] |= {key: {o: float(mean[key][i, j]) for j, o in others} for key in ("pairwise", "conflict_share")}
+    return out
 
 
 def _task_table(tasks: dict[str, dict]) -> str:

@@ -6,6 +6,7 @@ import math
 
 import torch
 
+from maeact.training.stepper import mean_pairwise_cosine
 from tests.scripts import load_script
 
 
@@ -19,4 +20,4 @@ def test_alignment_says_which_task_the_others_oppose_and_which_the_sum_serves():
     torch.testing.assert_close(out["cosine_with_others"], torch.tensor([-1 / math.sqrt(5), 0.0, -1 / math.sqrt(5)]))
     # the sum (0, 2) is task 1's direction and orthogonal to the two that cancel
     torch.testing.assert_close(out["cosine_with_sum"], torch.tensor([0.0, 1.0, 0.0]))
-    assert grad_cosine.mean_pairwise_cosine(grads) == out["pairwise"].triu(1).sum() / 3
+    assert mean_pairwise_cosine(grads) == out["pairwise"].triu(1).sum() / 3
