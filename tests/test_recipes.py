@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import subprocess
+import sys
+
 import pytest
 import yaml
 
@@ -101,3 +104,17 @@ def test_list_prints_every_recipe_but_not_the_parts(capsys):
         name = line.split()[0]
         assert line.endswith(described[name])
     assert format_recipe_list().splitlines() == lines
+
+
+def test_a_bad_recipe_is_reported_before_torch_is_imported():
+    """Recipe validation needs no torch, so `maeact train` with a typo fails in about a second, not ~9."""
+    probe = (
+        "import sys\n"
+        "from maeact.cli import main\n"
+        "rc = main(['train', 'recipe=mini/act_unified', 'train.bach_size=4'])\n"
+        "assert rc == 2, rc\n"
+        "assert 'torch' not in sys.modules, 'recipe validation imported torch'\n"
+    )
+    done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert "did you mean 'train.batch_size'" in done.stderr

@@ -1,8 +1,9 @@
 """The standing reliability suite (issue 12): kill -9 and resume, interrupted collection, and every bad input.
 
-Each case runs the real command line in a subprocess, as a user would: a kill lands at a random point or, with
-the ``MAEACT_TEST_SLOW_WRITE_S`` hook slowing every atomic write, inside a checkpoint write; bad inputs must exit
-with status 2 and a single ``error:`` line, never a traceback. The suite prints what it measured (``-s``).
+Each kill case runs the real command line in a subprocess, as a user would: a kill lands at a random point or,
+with the ``MAEACT_TEST_SLOW_WRITE_S`` hook slowing every atomic write, inside a checkpoint write. The bad inputs
+run through the CLI's entry point in one process (one torch import, not one per case) and must each return
+status 2 with a single ``error:`` line, never a traceback. The suite prints what it measured (``-s``).
 """
 
 from __future__ import annotations
@@ -15,7 +16,6 @@ import signal
 import subprocess
 import sys
 import time
-from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import h5py
@@ -138,7 +138,9 @@ def test_training_killed_anywhere_resumes_to_identical_parameters(tiny_dataset_r
 
 
 def test_interrupted_collection_resumes_to_identical_files(tmp_path):
-    args = ["collect", "--task", "transfer_cube", "--episodes", "3", "--image-size", "24x32", "--no-shadows"]
+    # Without cameras (a state-only dataset): the kill and the atomic write are the same, an episode takes ~2 s
+    # instead of ~12; byte-identical image episodes are test_collect.py's shard test.
+    args = ["collect", "--task", "transfer_cube", "--episodes", "3", "--cameras", ""]
     whole, split = tmp_path / "whole", tmp_path / "split"
     subprocess.run([*MAEACT, *args, "--out", str(whole)], env=_env(), check=True, capture_output=True)
     cmd = [*MAEACT, *args, "--out", str(split)]
@@ -343,15 +345,44 @@ def bad_inputs(tiny_dataset_root, tmp_path_factory):
     return cases, tmp
 
 
-def _run_case(case) -> tuple[str, subprocess.CompletedProcess]:
-    name, argv, _ = case
-    return name, subprocess.run([*MAEACT, *argv], env=_env(), capture_output=True, text=True, timeout=300)
+# One interpreter runs every case through the CLI's own entry point, `main(argv)`, each with its own stderr:
+# what a user's process prints and returns, without paying torch's ~6 s import 36 times. An exception escaping
+# `main` is written out as the traceback a process would have printed.
+CASE_RUNNER = """
+import contextlib, io, json, logging, sys, traceback
+from maeact.cli import main
+results = []
+for argv in json.loads(sys.stdin.read()):
+    err = io.StringIO()
+    logging.getLogger().handlers.clear()  # main's basicConfig binds its handler to this case's stderr
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+        try:
+            rc = main(argv)
+        except SystemExit as e:
+            rc = e.code if isinstance(e.code, int) else 1
+        except BaseException:
+            traceback.print_exc()
+            rc = 1
+    results.append({"returncode": rc, "stderr": err.getvalue()})
+print(json.dumps(results))
+"""
+
+
+def _run_cases(cases) -> dict[str, subprocess.CompletedProcess]:
+    """``{name: CompletedProcess(returncode, stderr)}`` for every case, from one CLI process."""
+    runner = subprocess.run([sys.executable, "-c", CASE_RUNNER], input=json.dumps([argv for _, argv, _ in cases]),
+                            env=_env(), capture_output=True, text=True, timeout=600)  # fmt: skip
+    assert runner.returncode == 0, runner.stderr[-2000:]
+    results = json.loads(runner.stdout.splitlines()[-1])
+    return {
+        name: subprocess.CompletedProcess(argv, r["returncode"], "", r["stderr"])
+        for (name, argv, _), r in zip(cases, results, strict=True)
+    }
 
 
 def test_every_bad_input_is_one_clean_line(bad_inputs):
     cases, tmp = bad_inputs
-    with ThreadPoolExecutor(max_workers=2) as pool:
-        outcomes = dict(pool.map(_run_case, cases))
+    outcomes = _run_cases(cases)
     failures = []
     for name, _argv, fragment in cases:
         proc = outcomes[name]

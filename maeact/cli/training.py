@@ -69,7 +69,6 @@ def parse_train_args(argv: Sequence[str]) -> tuple[str | None, list[str], bool]:
 def run_train_cli(argv: Sequence[str]) -> int:
     """``maeact train`` with the arguments after ``train`` (under ``torchrun`` every process runs it)."""
     from maeact.config import RecipeError, format_recipe_list, load_recipe
-    from maeact.training import train
 
     recipe, overrides, listing = parse_train_args(argv)
     if listing:
@@ -80,7 +79,11 @@ def run_train_cli(argv: Sequence[str]) -> int:
     rank = int(os.environ.get("RANK", "0"))
     if rank != 0:
         logging.getLogger("maeact").setLevel(logging.WARNING)  # one voice per job
-    out = train(load_recipe(recipe, overrides))
+    loaded = load_recipe(recipe, overrides)  # a bad recipe or key fails here, before torch is imported
+
+    from maeact.training import train
+
+    out = train(loaded)
     if rank == 0:
         print(f"run folder: {out}")
     return 0

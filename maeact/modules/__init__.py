@@ -1,11 +1,33 @@
-"""TensorDict-native building blocks of ACT / AE-ACT / MAE-ACT, composed by :func:`build_policy`."""
+"""TensorDict-native building blocks of ACT / AE-ACT / MAE-ACT, composed by :func:`build_policy`.
 
-from maeact.modules.backbone import BackboneWeightsError, BackboneWeightsNotFoundError
-from maeact.modules.config import BackboneConfig, ModelConfig
-from maeact.modules.executors import ChunkExecutor, TemporalEnsemble
-from maeact.modules.policy import build_policy, parameter_groups
-from maeact.modules.summary import format_parameter_table, parameter_table
+The names are imported on first use (PEP 562), so ``maeact.modules.config`` (what recipe validation needs) loads
+without torch.
+"""
 
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from maeact.modules.backbone import BackboneWeightsError, BackboneWeightsNotFoundError
+    from maeact.modules.config import BackboneConfig, ModelConfig
+    from maeact.modules.executors import ChunkExecutor, TemporalEnsemble
+    from maeact.modules.policy import build_policy, parameter_groups
+    from maeact.modules.summary import format_parameter_table, parameter_table
+
+_WHERE = {
+    "BackboneConfig": "config",
+    "BackboneWeightsError": "backbone",
+    "BackboneWeightsNotFoundError": "backbone",
+    "ChunkExecutor": "executors",
+    "ModelConfig": "config",
+    "TemporalEnsemble": "executors",
+    "build_policy": "policy",
+    "format_parameter_table": "summary",
+    "parameter_groups": "policy",
+    "parameter_table": "summary",
+}
 __all__ = [
     "BackboneConfig",
     "BackboneWeightsError",
@@ -18,3 +40,13 @@ __all__ = [
     "parameter_groups",
     "parameter_table",
 ]
+
+
+def __getattr__(name: str) -> Any:
+    if name not in _WHERE:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    return getattr(importlib.import_module(f"{__name__}.{_WHERE[name]}"), name)
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *__all__})
