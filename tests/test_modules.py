@@ -283,6 +283,37 @@ def test_expert_queries_argmax_and_mixture_in_eval():
     torch.testing.assert_close(mixture(probs), torch.einsum("bn,ncd->bcd", probs, e))
 
 
+def test_expert_embeddings_are_reused_at_inference_until_a_weight_changes():
+    """Eval + no grad computes e once (exactly what a fresh computation gives); any in-place change of a weight
+    (an optimiser step, an EMA update, load_state_dict) is seen at once; with grad or in training mode it is
+    never reused, so gradients still reach phi and W."""
+    torch.manual_seed(0)
+    module = ExpertQueries(3, C, D, mixture=True).eval()
+    probs = torch.tensor([[0.1, 0.7, 0.2]])
+    with torch.no_grad():
+        first = module.expert_embeddings()
+        assert module.expert_embeddings() is first  # reused
+        assert torch.equal(first, module._project())  # bit for bit
+        optimiser = torch.optim.SGD(module.parameters(), lr=0.1)
+        with torch.enable_grad():
+            module(probs).sum().backward()  # eval mode with grad: computed afresh, gradient flows
+        assert module.phi.grad is not None and module.phi.grad.abs().sum() > 0
+        optimiser.step()
+        after_step = module(probs)
+        assert torch.equal(after_step, torch.einsum("bn,ncd->bcd", probs, module._project()))
+        assert not torch.equal(after_step, torch.einsum("bn,ncd->bcd", probs, first))
+        other = ExpertQueries(3, C, D, mixture=True)
+        module.load_state_dict(other.state_dict())
+        assert torch.equal(module.expert_embeddings(), other._project())
+        module.proj[2].bias.add_(1.0)  # one bias of one expert, in place
+        assert torch.equal(module.expert_embeddings(), module._project())
+        torch.testing.assert_close(module.expert_embeddings()[2], other._project()[2] + 1.0)
+        with torch.autocast("cpu", dtype=torch.bfloat16):
+            assert module.expert_embeddings().dtype == torch.bfloat16  # not the fp32 copy
+        assert module.expert_embeddings().dtype == torch.float32
+    assert module.train().expert_embeddings().requires_grad
+
+
 def _nonzero(grad: torch.Tensor | None) -> bool:
     return grad is not None and bool(grad.abs().sum() > 0)
 

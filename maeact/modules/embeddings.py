@@ -47,9 +47,28 @@ class ExpertQueries(nn.Module):
         self.teacher = teacher
         self.phi = nn.Parameter(torch.randn(num_tasks, chunk_size, 2 * dim))
         self.proj = nn.ModuleList(nn.Linear(2 * dim, dim) for _ in range(num_tasks))
+        self._cached: tuple[tuple, Tensor] | None = None
 
     def expert_embeddings(self) -> Tensor:
-        """e = [W_1 phi_1, ..., W_N phi_N]: [N, C, D]."""
+        """e = [W_1 phi_1, ..., W_N phi_N]: [N, C, D].
+
+        e depends on the parameters alone, so inference (eval mode, no grad) computes it once and reuses it until
+        a parameter changes: the N projections of [C, 2D] were ~30% of a six-task D 256 policy's forward pass.
+        The reuse is exact (the same kernels on the same inputs). A parameter's ``_version`` counts its in-place
+        updates (optimiser steps, EMA, ``load_state_dict``), so a changed weight is never served stale."""
+        if self.training or torch.is_grad_enabled():
+            return self._project()
+        device = self.phi.device.type
+        key = (
+            torch.is_autocast_enabled(device),
+            torch.get_autocast_dtype(device),
+            *((p.data_ptr(), p._version, p.dtype, p.device) for p in self.parameters()),
+        )
+        if self._cached is None or self._cached[0] != key:
+            self._cached = (key, self._project())
+        return self._cached[1]
+
+    def _project(self) -> Tensor:
         return torch.stack([proj(phi) for proj, phi in zip(self.proj, self.phi, strict=True)])
 
     def forward(self, probs: Tensor, task_id: Tensor | None = None) -> Tensor:
