@@ -21,7 +21,7 @@ from maeact.modules.backbone import (
 )
 from maeact.modules.config import ModelConfig
 from maeact.modules.cvae import PosteriorEncoder, sinusoid_table
-from maeact.modules.embeddings import ExpertQueries, PositionalQueries
+from maeact.modules.embeddings import ExpertQueries, PositionalQueries, freeze_for_inference
 from maeact.modules.heads import SharedHead, TaskHeads
 from maeact.modules.prototype import TaskPrototype
 from maeact.modules.transformer import TransformerDecoder, TransformerEncoder
@@ -283,34 +283,30 @@ def test_expert_queries_argmax_and_mixture_in_eval():
     torch.testing.assert_close(mixture(probs), torch.einsum("bn,ncd->bcd", probs, e))
 
 
-def test_expert_embeddings_are_reused_at_inference_until_a_weight_changes():
-    """Eval + no grad computes e once (exactly what a fresh computation gives); any in-place change of a weight
-    (an optimiser step, an EMA update, load_state_dict) is seen at once; with grad or in training mode it is
-    never reused, so gradients still reach phi and W."""
+def test_frozen_expert_embeddings_are_computed_once_and_dropped_by_training_or_loading():
+    """A frozen bank computes e once per autocast setting in eval mode without grad, exactly what a fresh
+    computation gives; with grad, in training mode, after train() or load_state_dict it computes afresh, so
+    gradients still reach phi and W and new weights are never served stale. Unfrozen, nothing is kept."""
     torch.manual_seed(0)
     module = ExpertQueries(3, C, D, mixture=True).eval()
-    probs = torch.tensor([[0.1, 0.7, 0.2]])
     with torch.no_grad():
+        assert module.expert_embeddings() is not module.expert_embeddings()  # not frozen: nothing kept
+        freeze_for_inference(module)
         first = module.expert_embeddings()
         assert module.expert_embeddings() is first  # reused
         assert torch.equal(first, module._project())  # bit for bit
-        optimiser = torch.optim.SGD(module.parameters(), lr=0.1)
+        with torch.autocast("cpu", dtype=torch.bfloat16):
+            assert module.expert_embeddings().dtype == torch.bfloat16  # its own, not the fp32 one cast
+        assert module.expert_embeddings() is first
         with torch.enable_grad():
-            module(probs).sum().backward()  # eval mode with grad: computed afresh, gradient flows
-        assert module.phi.grad is not None and module.phi.grad.abs().sum() > 0
-        optimiser.step()
-        after_step = module(probs)
-        assert torch.equal(after_step, torch.einsum("bn,ncd->bcd", probs, module._project()))
-        assert not torch.equal(after_step, torch.einsum("bn,ncd->bcd", probs, first))
+            assert module.expert_embeddings().requires_grad  # with grad: computed afresh
         other = ExpertQueries(3, C, D, mixture=True)
         module.load_state_dict(other.state_dict())
         assert torch.equal(module.expert_embeddings(), other._project())
-        module.proj[2].bias.add_(1.0)  # one bias of one expert, in place
+        freeze_for_inference(module)
+        module.train().eval()  # training drops it (a fused AdamW step bumps no version counter to tell)
+        module.proj[0].weight.add_(1.0)
         assert torch.equal(module.expert_embeddings(), module._project())
-        torch.testing.assert_close(module.expert_embeddings()[2], other._project()[2] + 1.0)
-        with torch.autocast("cpu", dtype=torch.bfloat16):
-            assert module.expert_embeddings().dtype == torch.bfloat16  # not the fp32 copy
-        assert module.expert_embeddings().dtype == torch.float32
     assert module.train().expert_embeddings().requires_grad
 
 

@@ -115,10 +115,12 @@ class RolloutWorker:
         key = f"{ckpt}:{Path(ckpt).stat().st_mtime_ns}:{channels_last}"
         if key != self._policy_key:
             from maeact.checkpoint import load_policy
+            from maeact.modules.embeddings import freeze_for_inference
 
             policy, recipe, processor = load_policy(ckpt, "cpu")
             if channels_last:
                 policy = policy.to(memory_format=torch.channels_last)
+            freeze_for_inference(policy)  # its weights never change: the query bank is computed once
             self._policy, self._policy_key = (policy, recipe, processor), key
         assert self._policy is not None
         return self._policy

@@ -47,26 +47,35 @@ class ExpertQueries(nn.Module):
         self.teacher = teacher
         self.phi = nn.Parameter(torch.randn(num_tasks, chunk_size, 2 * dim))
         self.proj = nn.ModuleList(nn.Linear(2 * dim, dim) for _ in range(num_tasks))
-        self._cached: tuple[tuple, Tensor] | None = None
+        self._frozen: dict[tuple, Tensor] | None = None  # e per autocast setting, once frozen
+
+    def freeze(self) -> None:
+        """Promise that the weights no longer change (a checkpoint loaded for rollouts): e, which depends on the
+        parameters alone, is then computed once per autocast setting and reused in eval mode without grad. Its
+        N projections of [C, 2D] were ~30% of a six-task D 256 policy's forward pass; the reuse is exact (the
+        same kernels on the same inputs). ``train()`` and ``load_state_dict`` drop it. (Not keyed on the
+        parameters' version counters: a fused AdamW step and ``.data`` writes change weights without bumping
+        them.)"""
+        self._frozen = {}
+
+    def train(self, mode: bool = True) -> ExpertQueries:
+        if mode:
+            self._frozen = None
+        return super().train(mode)
+
+    def _load_from_state_dict(self, *args, **kwargs) -> None:
+        self._frozen = None
+        super()._load_from_state_dict(*args, **kwargs)
 
     def expert_embeddings(self) -> Tensor:
-        """e = [W_1 phi_1, ..., W_N phi_N]: [N, C, D].
-
-        e depends on the parameters alone, so inference (eval mode, no grad) computes it once and reuses it until
-        a parameter changes: the N projections of [C, 2D] were ~30% of a six-task D 256 policy's forward pass.
-        The reuse is exact (the same kernels on the same inputs). A parameter's ``_version`` counts its in-place
-        updates (optimiser steps, EMA, ``load_state_dict``), so a changed weight is never served stale."""
-        if self.training or torch.is_grad_enabled():
+        """e = [W_1 phi_1, ..., W_N phi_N]: [N, C, D] (computed once when frozen, see :meth:`freeze`)."""
+        if self._frozen is None or self.training or torch.is_grad_enabled():
             return self._project()
         device = self.phi.device.type
-        key = (
-            torch.is_autocast_enabled(device),
-            torch.get_autocast_dtype(device),
-            *((p.data_ptr(), p._version, p.dtype, p.device) for p in self.parameters()),
-        )
-        if self._cached is None or self._cached[0] != key:
-            self._cached = (key, self._project())
-        return self._cached[1]
+        key = (torch.is_autocast_enabled(device), torch.get_autocast_dtype(device))
+        if key not in self._frozen:
+            self._frozen[key] = self._project()
+        return self._frozen[key]
 
     def _project(self) -> Tensor:
         return torch.stack([proj(phi) for proj, phi in zip(self.proj, self.phi, strict=True)])
@@ -86,3 +95,12 @@ class ExpertQueries(nn.Module):
         selected = task_id if self.teacher else probs.argmax(dim=-1)
         is_own = (selected == task_id).view(-1, 1, 1)
         return torch.where(is_own, e[selected], e.detach()[selected])
+
+
+def freeze_for_inference(policy: nn.Module) -> nn.Module:
+    """:meth:`ExpertQueries.freeze` every query bank of ``policy`` (in place; returned for chaining): for a
+    policy whose weights stay fixed while it acts, e.g. a checkpoint loaded for evaluation."""
+    for module in policy.modules():
+        if isinstance(module, ExpertQueries):
+            module.freeze()
+    return policy
