@@ -18,7 +18,9 @@ over tasks), whether a row loses most where it fits worst, its p-value from perm
 with ONE permutation for every row (exactly, over all orders), as rows share their tasks and their control. The
 fit gap is taken at each run's final step (the fit its recipe reached, whichever checkpoint the selection
 picked) and at the evaluated step. Last, per row and task, the ratio of its validation L1 curve to the
-control's, step by step: a gap that closes as training goes on falls towards 1, one that holds stays.
+control's, step by step: a gap that closes as training goes on falls towards 1, one that holds stays; and the
+same ratio on the training batches (``metrics/train/l1_task<i>.csv``, averaged over 250 steps), which says
+whether a shared network fits even its own data worse than the per-task ones (capacity) or only held-out data.
 """
 
 from __future__ import annotations
@@ -220,21 +222,37 @@ def gap_markdown(result: dict) -> str:
     return "\n".join(lines)
 
 
-def _mean_l1_curve(row: Row, task: str) -> dict[int, float]:
-    """A row's validation L1 curve of one task, the mean over its seeds at the steps every seed logged."""
-    curves = [dict(read_curve(scalars(r.path) / "val" / f"l1_task{r.trained.index(task)}.csv"))
+TRAIN_WINDOW = 250
+"""Steps over which a training-batch L1 is averaged (logged every ``train.log_every`` steps on one batch, so a
+single point is noisy); a point at step s is the mean of the values logged in (s - 250, s]."""
+
+
+def _smoothed(curve: dict[int, float], window: int) -> dict[int, float]:
+    return {s: float(np.mean([v for t, v in curve.items() if s - window < t <= s])) for s in curve}
+
+
+def _mean_l1_curve(row: Row, task: str, split: str = "val") -> dict[int, float]:
+    """A row's L1 curve of one task (``val``: held-out demonstrations; ``train``: its training batches, averaged
+    over :data:`TRAIN_WINDOW` steps), the mean over its seeds at the steps every seed logged."""
+    curves = [dict(read_curve(scalars(r.path) / split / f"l1_task{r.trained.index(task)}.csv"))
               for r in row.runs.get(task, []) if r.path is not None]  # fmt: skip
+    if split == "train":
+        curves = [_smoothed(c, TRAIN_WINDOW) for c in curves]
     steps = sorted(set.intersection(*(set(c) for c in curves))) if curves else []
     return {s: float(np.mean([c[s] for c in curves])) for s in steps}
 
 
-def fit_ratio_curves(folder: Path, control: str | None = None, rows: dict[str, Row] | None = None) -> dict:
-    """Per multi-task row and task, its validation L1 over the control's at every step both logged: does the
-    fit gap close as training goes on (a ratio falling to 1) or hold (a ratio that stays)?"""
+def fit_ratio_curves(
+    folder: Path, control: str | None = None, rows: dict[str, Row] | None = None, split: str = "val"
+) -> dict:
+    """Per multi-task row and task, its L1 over the control's at every step both logged: does the fit gap close
+    as training goes on (a ratio falling to 1) or hold (a ratio that stays)? ``split="train"`` compares the fit
+    of the training batches themselves: a shared network that fits its own data worse than the per-task ones do
+    is short of capacity (or of steps), not overfitting."""
     rows = load_study(folder) if rows is None else rows
     tasks = study_tasks(rows)
     name = control_row(rows, tasks, control)
-    reference = {task: _mean_l1_curve(rows[name], task) for task in tasks}
+    reference = {task: _mean_l1_curve(rows[name], task, split) for task in tasks}
     separate = set(separate_rows(rows, tasks)) | {name}
     ratios = {}
     for row_name, row in rows.items():
@@ -242,10 +260,10 @@ def fit_ratio_curves(folder: Path, control: str | None = None, rows: dict[str, R
             continue
         per_task = {}
         for task in tasks:
-            curve = _mean_l1_curve(row, task)
+            curve = _mean_l1_curve(row, task, split)
             per_task[task] = {s: v / reference[task][s] for s, v in curve.items() if s in reference[task]}
         ratios[row_name] = per_task
-    return {"control": name, "tasks": tasks, "ratios": ratios}
+    return {"control": name, "tasks": tasks, "split": split, "ratios": ratios}
 
 
 def ratio_markdown(result: dict, every: int = 500) -> str:
@@ -253,7 +271,8 @@ def ratio_markdown(result: dict, every: int = 500) -> str:
         {s for per_task in result["ratios"].values() for c in per_task.values() for s in c if s % every == 0}
     )
     header = " | ".join(map(str, steps))
-    lines = [f"Validation L1 over `{result['control']}`'s (means over seeds), by step:", "",
+    what = {"val": "Validation L1", "train": f"Training-batch L1 (means over {TRAIN_WINDOW} steps)"}
+    lines = [f"{what[result.get('split', 'val')]} over `{result['control']}`'s (means over seeds), by step:", "",
              f"| row | task | {header} |", "| --- | --- | " + " | ".join("---" for _ in steps) + " |"]  # fmt: skip
     for row_name, per_task in result["ratios"].items():
         for task in result["tasks"]:
@@ -299,6 +318,8 @@ def main(argv: list[str] | None = None) -> int:
             print("\n" + gap_markdown(result["gap_to_separate"][at]))
         result["fit_ratio_curves"] = fit_ratio_curves(args.folder, args.control, rows=rows)
         print("\n" + ratio_markdown(result["fit_ratio_curves"]))
+        result["train_fit_ratio_curves"] = fit_ratio_curves(args.folder, args.control, rows=rows, split="train")
+        print("\n" + ratio_markdown(result["train_fit_ratio_curves"]))
     if args.out:
         args.out.write_text(json.dumps(result, indent=1) + "\n")
     return 0

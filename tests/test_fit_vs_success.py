@@ -119,6 +119,28 @@ def test_the_fit_ratio_curve_says_whether_the_gap_closes_with_training(tmp_path)
     assert "| row_a | Transfer Cube | 1.00 | 1.20 |" in fit.ratio_markdown(result)
 
 
+def test_the_training_batch_ratio_averages_its_noisy_points_over_a_window(tmp_path):
+    # Training L1 logged every 50 steps, alternating: the control 0.4 / 0.2 (0.2 at multiples of 100), the rows'
+    # transfer cube out of phase (0.2 / 0.4), their other tasks in phase. Single points would give ratios of 0.5
+    # and 2.0 by turns; each point is the mean over the 250 steps up to it instead.
+    _gap_study(tmp_path)
+    for run in tmp_path.glob("*/seed*"):
+        (run / "metrics" / "train").mkdir()
+        multi = not run.parent.name.startswith("act_separate")
+        for i in range(3 if multi else 1):
+            high, low = (0.2, 0.4) if multi and i == 1 else (0.4, 0.2)
+            lines = [f"{s},{high if s % 100 else low}" for s in range(50, 550, 50)]
+            (run / "metrics" / "train" / f"l1_task{i}.csv").write_text("\n".join(lines) + "\n")
+    result = fit.fit_ratio_curves(tmp_path, split="train")
+    assert result["split"] == "train"
+    cube = result["ratios"]["row_a"]["transfer_cube"]
+    # step 500: (250, 500] holds 300 ... 500, control 0.2 0.4 0.2 0.4 0.2 (0.28), row 0.4 0.2 0.4 0.2 0.4 (0.32)
+    assert cube[500] == pytest.approx(0.32 / 0.28) and cube[450] == pytest.approx(0.28 / 0.32)
+    assert cube[50] == pytest.approx(0.5)  # the first point has only itself
+    assert result["ratios"]["row_a"]["insertion"] == pytest.approx({s: 1.0 for s in range(50, 550, 50)})
+    assert "Training-batch L1 (means over 250 steps)" in fit.ratio_markdown(result)
+
+
 def test_the_control_must_be_one_row_of_separate_runs(tmp_path):
     _gap_study(tmp_path)
     for task in TASKS:  # a second separate row (another capacity) makes the control ambiguous
