@@ -1,6 +1,7 @@
 """Is success a question of fit? Per-task validation L1 against success, between seeds and against separate.
 
     .venv/bin/python scripts/fit_vs_success.py results/six-tasks [--mode te] [--control ROW] [--out fit.json]
+    .venv/bin/python scripts/fit_vs_success.py results/six-tasks --probe runs/probe/<run>   # an unevaluated run
 
 The seeds of one multi-task recipe keep different tasks (viz/tradeoff.py). If which tasks a run keeps were a
 question of fit, the seed that fits a task's held-out demonstrations better (lower validation L1 at the
@@ -36,7 +37,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # viz/ (run as a script from anywhere)
 
 from viz.metrics import read_curve, scalars
-from viz.study import MODES, Row, load_study, seed_by_task
+from viz.study import MODES, Row, Run, load_study, seed_by_task
 from viz.task_style import registry_order, task_label
 
 PERMUTATIONS = 20000
@@ -266,6 +267,47 @@ def fit_ratio_curves(
     return {"control": name, "tasks": tasks, "split": split, "ratios": ratios}
 
 
+def probe_ratios(run: Path, folder: Path, control: str | None = None, rows: dict[str, Row] | None = None) -> dict:
+    """The fit ratios of one training run that was not evaluated (a probe stopped early to read its fit, e.g. a
+    wider row's first steps): per task its L1 over the study's control row's, on the training batches and on the
+    validation demonstrations, at every step both logged. Its tasks are its ``config.yaml``'s ``data.tasks``."""
+    from omegaconf import OmegaConf
+
+    config = run / "config.yaml"
+    if not config.is_file():
+        raise SystemExit(f"error: {run} holds no config.yaml; pass a run folder written by `maeact train`")
+    tasks = list(OmegaConf.load(config).data.tasks)
+    rows = load_study(folder) if rows is None else rows
+    name = control_row(rows, study_tasks(rows), control)
+    probe = Row(run.name, {t: [Run(seed=0, summary={}, curves={}, path=run, trained=tasks)] for t in tasks})
+    ratios = {}
+    for split in ("train", "val"):
+        per_task = {}
+        for task in tasks:
+            reference = _mean_l1_curve(rows[name], task, split)
+            curve = _mean_l1_curve(probe, task, split)
+            per_task[task] = {s: v / reference[s] for s, v in curve.items() if s in reference}
+        ratios[split] = per_task
+    return {"control": name, "tasks": tasks, "run": str(run), "ratios": ratios}
+
+
+def probe_markdown(result: dict, every: int = 250) -> str:
+    lines = []
+    for split, what in (("train", f"training-batch L1 (means over {TRAIN_WINDOW} steps)"), ("val", "validation L1")):
+        ratios = result["ratios"][split]
+        steps = sorted({s for c in ratios.values() for s in c if s % every == 0})
+        header = " | ".join(map(str, steps))
+        rule = " | ".join("---" for _ in steps)
+        lines += [f"`{result['run']}`: {what} over `{result['control']}`'s, by step:", "",
+                  f"| task | {header} |", f"| --- | {rule} |"]  # fmt: skip
+        for task, curve in ratios.items():
+            cells = " | ".join(f"{curve[s]:.2f}" if s in curve else "-" for s in steps)
+            lines.append(f"| {task_label(task)} | {cells} |")
+        means = [np.mean([c[s] for c in ratios.values() if s in c]) for s in steps]
+        lines += ["| mean | " + " | ".join(f"{m:.2f}" for m in means) + " |", ""]
+    return "\n".join(lines).rstrip()
+
+
 def ratio_markdown(result: dict, every: int = 500) -> str:
     steps = sorted(
         {s for per_task in result["ratios"].values() for c in per_task.values() for s in c if s % every == 0}
@@ -303,10 +345,18 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--mode", choices=sorted(MODES), default="te", help="which evaluation mode's success")
     parser.add_argument("--control", default=None, help="the separate policies' row (default: the only merged one)")
     parser.add_argument("--out", type=Path, default=None, help="also write the tables and the tests as JSON")
+    parser.add_argument("--probe", type=Path, default=None,
+                        help="an unevaluated run folder: print only its fit ratios to the control")  # fmt: skip
     args = parser.parse_args(argv)
     if not args.folder.is_dir():
         raise SystemExit(f"error: {args.folder} is not a study folder; run a study (scripts/six_tasks.sh) first")
     rows = load_study(args.folder)  # once, for every analysis below
+    if args.probe is not None:
+        probe = probe_ratios(args.probe, args.folder, args.control, rows=rows)
+        print(probe_markdown(probe))
+        if args.out:
+            args.out.write_text(json.dumps(probe, indent=1) + "\n")
+        return 0
     result = fit_vs_success(args.folder, args.mode, rows=rows)
     print(markdown(result))
     result["gap_to_separate"] = {}

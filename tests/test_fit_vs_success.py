@@ -141,6 +141,27 @@ def test_the_training_batch_ratio_averages_its_noisy_points_over_a_window(tmp_pa
     assert "Training-batch L1 (means over 250 steps)" in fit.ratio_markdown(result)
 
 
+def test_an_unevaluated_probe_run_is_read_against_the_control(tmp_path):
+    _gap_study(tmp_path)  # control: validation L1 0.2 at step 500 and 0.05 at 3000 for every task
+    for run in tmp_path.glob("act_separate_*/seed0"):
+        (run / "metrics" / "train").mkdir()
+        (run / "metrics" / "train" / "l1_task0.csv").write_text("250,0.5\n500,0.2\n")
+    probe = tmp_path / "runs" / "wide"  # a run folder as `maeact train` leaves it: metrics/scalars, config.yaml
+    for split, values in (("train", ["250,0.5\n500,0.3\n"] * 3), ("val", ["500,0.2\n", "500,0.3\n", "500,0.1\n"])):
+        (probe / "metrics" / "scalars" / split).mkdir(parents=True)
+        for i, text in enumerate(values):
+            (probe / "metrics" / "scalars" / split / f"l1_task{i}.csv").write_text(text)
+    (probe / "config.yaml").write_text("data:\n  tasks: [" + ", ".join(TASKS) + "]\n")
+    result = fit.probe_ratios(probe, tmp_path)
+    assert result["control"] == "act_separate_six" and result["tasks"] == TASKS
+    assert result["ratios"]["val"]["transfer_cube"] == pytest.approx({500: 1.5})  # 0.3 / 0.2 (3000 not logged)
+    assert result["ratios"]["train"]["insertion"] == pytest.approx({250: 1.0, 500: 1.5})  # (250, 500]: 500 alone
+    table = fit.probe_markdown(result)
+    assert "| mean | 1.00 | 1.50 |" in table and "| mean | 1.00 |\n" in table + "\n"
+    with pytest.raises(SystemExit, match=r"holds no config\.yaml"):
+        fit.probe_ratios(tmp_path / "runs", tmp_path)
+
+
 def test_the_control_must_be_one_row_of_separate_runs(tmp_path):
     _gap_study(tmp_path)
     for task in TASKS:  # a second separate row (another capacity) makes the control ambiguous
