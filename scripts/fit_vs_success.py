@@ -296,6 +296,9 @@ def probe_markdown(result: dict, every: int = 250) -> str:
     for split, what in (("train", f"training-batch L1 (means over {TRAIN_WINDOW} steps)"), ("val", "validation L1")):
         ratios = result["ratios"][split]
         steps = sorted({s for c in ratios.values() for s in c if s % every == 0})
+        if not steps:
+            lines += [f"`{result['run']}`: no {what} at a multiple of {every} steps logged yet", ""]
+            continue
         header = " | ".join(map(str, steps))
         rule = " | ".join("---" for _ in steps)
         lines += [f"`{result['run']}`: {what} over `{result['control']}`'s, by step:", "",

@@ -158,6 +158,11 @@ def test_an_unevaluated_probe_run_is_read_against_the_control(tmp_path):
     assert result["ratios"]["train"]["insertion"] == pytest.approx({250: 1.0, 500: 1.5})  # (250, 500]: 500 alone
     table = fit.probe_markdown(result)
     assert "| mean | 1.00 | 1.50 |" in table and "| mean | 1.00 |\n" in table + "\n"
+    empty = tmp_path / "runs" / "fresh"  # started, nothing logged yet: said so, not an empty table
+    (empty / "metrics" / "scalars").mkdir(parents=True)
+    (empty / "config.yaml").write_text((probe / "config.yaml").read_text())
+    nothing = fit.probe_markdown(fit.probe_ratios(empty, tmp_path))
+    assert "no validation L1 at a multiple of 250 steps logged yet" in nothing
     with pytest.raises(SystemExit, match=r"holds no config\.yaml"):
         fit.probe_ratios(tmp_path / "runs", tmp_path)
 
