@@ -336,8 +336,37 @@ def list_recipes(root: Path = RECIPES_DIR) -> list[tuple[str, str]]:
         rel = path.relative_to(root)
         if any(part.startswith("_") for part in rel.parts):
             continue
-        found.append((rel.with_suffix("").as_posix(), load_recipe(path).description))
+        found.append((rel.with_suffix("").as_posix(), recipe_description(path)))
     return found
+
+
+def recipe_description(path: Path) -> str:
+    """A recipe's ``description`` without composing it: its own, else that of the last ``base`` that sets one (what
+    the merge would keep), else the schema's default. Listing 67 recipes this way takes a fraction of a second;
+    loading each (every base merged into the typed schema) took ~18 s."""
+    found = _set_description(path, ())
+    return RecipeConfig.description if found is None else found
+
+
+def _set_description(path: Path, seen: tuple[Path, ...]) -> str | None:
+    import yaml
+
+    if path in seen:
+        raise RecipeError(f"recipe {path} includes itself through 'base'")
+    try:
+        node = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as e:
+        raise RecipeError(f"recipe {path} is not valid YAML: {e}".splitlines()[0]) from None
+    if not isinstance(node, dict):
+        raise RecipeError(f"recipe {path} must be a mapping of keys, got {type(node).__name__}")
+    if "description" in node:
+        return str(node["description"])
+    parents = node.get("base") or []
+    for parent in reversed([parents] if isinstance(parents, str) else parents):
+        found = _set_description(resolve_recipe_path(parent, path.parent), (*seen, path))
+        if found is not None:
+            return found
+    return None
 
 
 def format_recipe_list(root: Path = RECIPES_DIR) -> str:

@@ -9,7 +9,7 @@ import pytest
 import yaml
 
 from maeact.cli import run_train_cli
-from maeact.config import RECIPES_DIR, format_recipe_list, list_recipes, load_recipe
+from maeact.config import RECIPES_DIR, format_recipe_list, list_recipes, load_recipe, recipe_description
 from maeact.losses import build_loss
 from maeact.modules import build_policy
 
@@ -29,6 +29,7 @@ ROWS = {
     "mae_act_ukh": (BOTH, "mixture", "task", True),
 }
 NAMES = [name for name, _ in list_recipes()]
+LISTED = dict(list_recipes())
 MINI = [name for name in NAMES if name.startswith("mini/") and not name.endswith("_six")]
 """The paper's rows at CPU scale (the six-task recipes, ``mini/*_six``, are tests/test_six_tasks.py's)."""
 
@@ -48,6 +49,7 @@ def test_recipe_loads_with_its_own_name_and_a_one_line_description(name):
     recipe = load_recipe(name)
     assert recipe.name == name  # runs/<name> never collides
     assert recipe.description and "\n" not in recipe.description
+    assert LISTED[name] == recipe.description  # `--list` reads it without composing the recipe
 
 
 @pytest.mark.parametrize("row", sorted(ROWS))
@@ -118,3 +120,15 @@ def test_a_bad_recipe_is_reported_before_torch_is_imported():
     done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr[-2000:]
     assert "did you mean 'train.batch_size'" in done.stderr
+
+
+def test_listed_description_follows_the_merge_without_composing(tmp_path):
+    """Own description first, else the LAST base that sets one (later bases override earlier ones), else none."""
+    (tmp_path / "a.yaml").write_text("description: from a\n")
+    (tmp_path / "b.yaml").write_text("base: [a.yaml]\ntrain: {lr: 1.0e-4}\n")  # inherits a's
+    (tmp_path / "c.yaml").write_text("description: ''\n")  # explicitly empty is set, too
+    (tmp_path / "d.yaml").write_text("base: [b.yaml, c.yaml]\n")
+    (tmp_path / "e.yaml").write_text("base: [c.yaml, b.yaml]\ndata: {tasks: [insertion]}\n")
+    for name in "bde":
+        assert recipe_description(tmp_path / f"{name}.yaml") == load_recipe(tmp_path / f"{name}.yaml").description
+    assert recipe_description(tmp_path / "e.yaml") == "from a" and recipe_description(tmp_path / "d.yaml") == ""
