@@ -24,7 +24,6 @@ from maeact.deploy import PolicyTap
 from maeact.keys import ACTION_PRED
 from maeact.modules import build_policy
 from maeact.modules.embeddings import freeze_for_inference
-from maeact.processor import object_kinds
 
 CASES = (
     ("mini state-only ACT, D 256, 2 tasks", "mini/act_unified"),
@@ -49,9 +48,7 @@ def main() -> None:
           "max |batched - batch-1| of the chunk |")  # fmt: skip
     print("| --- | --- | --- | --- | --- | --- |")
     for name, recipe_name in CASES:
-        recipe = load_recipe(recipe_name)
-        if recipe.model.env_state_dim is None:  # set from the data in training: 7 numbers per object slot
-            recipe.model.env_state_dim = 7 * len(object_kinds(list(recipe.data.tasks)))
+        recipe = load_recipe(recipe_name)  # env_state_dim derived from the tasks' object slots
         torch.manual_seed(0)
         tap = PolicyTap(freeze_for_inference(build_policy(recipe.model).eval()))
         inputs = batch_of(recipe, max(args.batches))

@@ -76,9 +76,7 @@ def main() -> None:
     print(f"| case (batch 1, {args.threads} thread(s), ms per query) | " + " | ".join(s[0] for s in SETTINGS) + " |")
     print("| --- |" + " --- |" * len(SETTINGS))
     for name, recipe_name, overrides in CASES:
-        recipe = load_recipe(recipe_name, overrides)
-        if recipe.model.observation == "state" and recipe.model.env_state_dim is None:
-            recipe.model.env_state_dim = 7 * 3  # the two tasks' three object slots (set from the data in training)
+        recipe = load_recipe(recipe_name, overrides)  # env_state_dim derived from the tasks' object slots
         cells = []
         for _, amp, channels_last in SETTINGS:
             if channels_last and recipe.model.observation != "images":

@@ -188,7 +188,8 @@ def resolve_recipe_path(name_or_path: str | Path, relative_to: Path | None = Non
     raise RecipeError(f"recipe {text!r} not found (looked in {RECIPES_DIR}); `maeact train --list` shows the recipes")
 
 
-def _load_yaml(path: Path, seen: tuple[Path, ...] = ()) -> DictConfig:
+def _read_recipe_file(path: Path, seen: tuple[Path, ...]) -> tuple[DictConfig, list[Path]]:
+    """One recipe file's own keys (``base`` removed) and its bases' paths, in merge order."""
     if path in seen:
         raise RecipeError(f"recipe {path} includes itself through 'base'")
     try:
@@ -200,9 +201,15 @@ def _load_yaml(path: Path, seen: tuple[Path, ...] = ()) -> DictConfig:
     parents = node.pop("base", [])
     if isinstance(parents, str):
         parents = [parents]
+    names = parents if isinstance(parents, ListConfig | list) else []
+    return node, [resolve_recipe_path(parent, path.parent) for parent in names]
+
+
+def _load_yaml(path: Path, seen: tuple[Path, ...] = ()) -> DictConfig:
+    node, parents = _read_recipe_file(path, seen)
     merged = OmegaConf.create({})
-    for parent in parents if isinstance(parents, ListConfig | list) else []:
-        merged = OmegaConf.merge(merged, _load_yaml(resolve_recipe_path(parent, path.parent), (*seen, path)))
+    for parent in parents:
+        merged = OmegaConf.merge(merged, _load_yaml(parent, (*seen, path)))
     return OmegaConf.merge(merged, node)
 
 
@@ -349,21 +356,11 @@ def recipe_description(path: Path) -> str:
 
 
 def _set_description(path: Path, seen: tuple[Path, ...]) -> str | None:
-    import yaml
-
-    if path in seen:
-        raise RecipeError(f"recipe {path} includes itself through 'base'")
-    try:
-        node = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as e:
-        raise RecipeError(f"recipe {path} is not valid YAML: {e}".splitlines()[0]) from None
-    if not isinstance(node, dict):
-        raise RecipeError(f"recipe {path} must be a mapping of keys, got {type(node).__name__}")
+    node, parents = _read_recipe_file(path, seen)
     if "description" in node:
-        return str(node["description"])
-    parents = node.get("base") or []
-    for parent in reversed([parents] if isinstance(parents, str) else parents):
-        found = _set_description(resolve_recipe_path(parent, path.parent), (*seen, path))
+        return str(node.description)
+    for parent in reversed(parents):
+        found = _set_description(parent, (*seen, path))
         if found is not None:
             return found
     return None

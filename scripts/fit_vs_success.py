@@ -243,6 +243,18 @@ def _mean_l1_curve(row: Row, task: str, split: str = "val") -> dict[int, float]:
     return {s: float(np.mean([c[s] for c in curves])) for s in steps}
 
 
+SPLIT_LABELS = {"val": "validation L1", "train": f"training-batch L1 (means over {TRAIN_WINDOW} steps)"}
+
+
+def _ratios(row: Row, reference: Row, tasks: list[str], split: str) -> dict[str, dict[int, float]]:
+    """Per task, ``row``'s mean L1 curve over ``reference``'s at every step both logged."""
+    ratios = {}
+    for task in tasks:
+        base = _mean_l1_curve(reference, task, split)
+        ratios[task] = {s: v / base[s] for s, v in _mean_l1_curve(row, task, split).items() if s in base}
+    return ratios
+
+
 def fit_ratio_curves(
     folder: Path, control: str | None = None, rows: dict[str, Row] | None = None, split: str = "val"
 ) -> dict:
@@ -253,17 +265,12 @@ def fit_ratio_curves(
     rows = load_study(folder) if rows is None else rows
     tasks = study_tasks(rows)
     name = control_row(rows, tasks, control)
-    reference = {task: _mean_l1_curve(rows[name], task, split) for task in tasks}
     separate = set(separate_rows(rows, tasks)) | {name}
-    ratios = {}
-    for row_name, row in rows.items():
-        if row_name in separate or row_name.endswith("@last") or not set(row.runs) >= set(tasks):
-            continue
-        per_task = {}
-        for task in tasks:
-            curve = _mean_l1_curve(row, task, split)
-            per_task[task] = {s: v / reference[task][s] for s, v in curve.items() if s in reference[task]}
-        ratios[row_name] = per_task
+    ratios = {
+        row_name: _ratios(row, rows[name], tasks, split)
+        for row_name, row in rows.items()
+        if row_name not in separate and not row_name.endswith("@last") and set(row.runs) >= set(tasks)
+    }
     return {"control": name, "tasks": tasks, "split": split, "ratios": ratios}
 
 
@@ -280,21 +287,14 @@ def probe_ratios(run: Path, folder: Path, control: str | None = None, rows: dict
     rows = load_study(folder) if rows is None else rows
     name = control_row(rows, study_tasks(rows), control)
     probe = Row(run.name, {t: [Run(seed=0, summary={}, curves={}, path=run, trained=tasks)] for t in tasks})
-    ratios = {}
-    for split in ("train", "val"):
-        per_task = {}
-        for task in tasks:
-            reference = _mean_l1_curve(rows[name], task, split)
-            curve = _mean_l1_curve(probe, task, split)
-            per_task[task] = {s: v / reference[s] for s, v in curve.items() if s in reference}
-        ratios[split] = per_task
+    ratios = {split: _ratios(probe, rows[name], tasks, split) for split in ("train", "val")}
     return {"control": name, "tasks": tasks, "run": str(run), "ratios": ratios}
 
 
 def probe_markdown(result: dict, every: int = 250) -> str:
     lines = []
-    for split, what in (("train", f"training-batch L1 (means over {TRAIN_WINDOW} steps)"), ("val", "validation L1")):
-        ratios = result["ratios"][split]
+    for split in ("train", "val"):
+        what, ratios = SPLIT_LABELS[split], result["ratios"][split]
         steps = sorted({s for c in ratios.values() for s in c if s % every == 0})
         if not steps:
             lines += [f"`{result['run']}`: no {what} at a multiple of {every} steps logged yet", ""]
@@ -316,8 +316,8 @@ def ratio_markdown(result: dict, every: int = 500) -> str:
         {s for per_task in result["ratios"].values() for c in per_task.values() for s in c if s % every == 0}
     )
     header = " | ".join(map(str, steps))
-    what = {"val": "Validation L1", "train": f"Training-batch L1 (means over {TRAIN_WINDOW} steps)"}
-    lines = [f"{what[result.get('split', 'val')]} over `{result['control']}`'s (means over seeds), by step:", "",
+    what = SPLIT_LABELS[result.get("split", "val")]
+    lines = [f"{what[0].upper() + what[1:]} over `{result['control']}`'s (means over seeds), by step:", "",
              f"| row | task | {header} |", "| --- | --- | " + " | ".join("---" for _ in steps) + " |"]  # fmt: skip
     for row_name, per_task in result["ratios"].items():
         for task in result["tasks"]:
