@@ -3,19 +3,23 @@ and where one worker's time goes.
 
     .venv/bin/python bench/eval.py [--episodes 4] [--breakdown-episodes 2] [--data-root data] [--cases 0 1 2]
     .venv/bin/python bench/eval.py --breakdown-only --breakdown-episodes 2
+    .venv/bin/python bench/eval.py --breakdown-only --cases 2 --chunked [--render-every-step] --data-root <images>
 
 The breakdown runs one worker in this process with timers around render, image resize, the policy network,
 the executor's own work (temporal ensemble / chunk queue), physics and the Rerun recording; "other" is the rest
 of the episode's wall time (env and TensorDict plumbing, processor, bookkeeping). The floor is render + policy
-+ physics of the same configuration measured ALONE (a loop of each, same sizes); "of floor" is floor / actual.
++ physics of the same configuration measured ALONE (a loop of each, same sizes); "of floor" is floor / actual
+(a step of the temporal ensemble's: not shown for ``--chunked``).
 "policy after render" times the same policy call when each one follows a render (as in an episode), which
 tells the cost of sharing the caches with the software renderer from the cost of our own plumbing.
 Rollouts use the evaluation's default inference settings (`maeact eval --amp/--channels-last auto`).
 
 Each case builds an UNTRAINED checkpoint of a recipe (real network, statistics from the real episodes), then
 times `maeact.evaluation.evaluate` on full 400-step episodes of transfer cube with temporal ensemble (the costly
-mode: a policy query every step). Image cases render the top camera at 480x640 like the collected data and
-resize to the recipe's input size. Run it alone: the cores are what is measured.
+mode: a policy query every step), or with ``--chunked`` without it (a query per chunk; only the observations the
+policy reads are rendered, ``--render-every-step`` renders the others too, as rollouts did before). Image cases
+render the top camera at 480x640 like the collected data and resize to the recipe's input size. Run it alone: the
+cores are what is measured.
 """
 
 from __future__ import annotations
@@ -89,7 +93,7 @@ class StepTimers:
 
 
 def breakdown(
-    ckpt: Path, recipe: RecipeConfig, render: tuple[int, int], episodes: int, record: bool
+    ckpt: Path, recipe: RecipeConfig, render: tuple[int, int], episodes: int, record: bool, temporal_ensemble: bool
 ) -> dict[str, float]:
     """Milliseconds per control step by component for `episodes` episodes in this process (one worker)."""
     import maeact.deploy
@@ -116,7 +120,8 @@ def breakdown(
                 stack.enter_context(timers.around(owner, attr, name))
         start = time.perf_counter()
         for i in range(episodes):
-            job = EpisodeJob(str(ckpt), "transfer_cube", 100000, i, True, render, False, record=record, **fast)
+            job = EpisodeJob(str(ckpt), "transfer_cube", 100000, i, temporal_ensemble, render, False, record=record,
+                             **fast)  # fmt: skip
             steps += worker.run(job).steps
         wall = time.perf_counter() - start
     ms = {k: 1e3 * v / steps for k, v in timers.seconds.items()}
@@ -182,8 +187,24 @@ def main() -> None:
     parser.add_argument("--workers", type=int, nargs="+", default=[1, 2])
     parser.add_argument("--breakdown-only", action="store_true", help="skip the episodes/min table")
     parser.add_argument("--record", action="store_true", help="record each breakdown episode into Rerun")
+    parser.add_argument("--chunked", action="store_true", help="without temporal ensemble (a query per chunk)")
+    parser.add_argument(
+        "--render-every-step",
+        action="store_true",
+        help="with --breakdown-only: render the observations the policy does not read too (as before)",
+    )
     args = parser.parse_args()
     torch.set_num_threads(1)
+    if args.render_every_step and not args.breakdown_only:
+        parser.error("--render-every-step changes this process, not the evaluation workers: add --breakdown-only")
+    if args.render_every_step:  # every observation read: the rollout renders, and prepares, each one
+        import maeact.deploy
+
+        maeact.deploy.DeployedPolicy.queries_next = lambda self: True
+    mode = "chunked" if args.chunked else "TE"
+    if args.render_every_step:
+        mode += ", every step rendered"
+    print(f"mode: {mode}")
     parts = ("render", "resize", "policy", "ensemble", "physics", "recording", "other")
     print(f"| case (1 worker, ms per control step) | {' | '.join(parts)} | total | floor | of floor "
           "| policy after render |")  # fmt: skip
@@ -197,12 +218,13 @@ def main() -> None:
                 print(f"| {name} | skipped: {e} (e.g. `maeact collect --task transfer_cube --episodes 4 --out "
                       f"<root>/sim_transfer_cube_scripted` and --data-root <root>) |")  # fmt: skip
                 continue
-            ms = breakdown(ckpt, config, render, args.breakdown_episodes, args.record)
+            ms = breakdown(ckpt, config, render, args.breakdown_episodes, args.record, not args.chunked)
             cells = " | ".join(f"{ms.get(p, 0.0):.1f}" for p in parts)
-            print(f"| {name} | {cells} | {ms['total']:.1f} | {ms['floor']:.1f} | {ms['floor'] / ms['total']:.0%} "
-                  f"| {ms['policy after render']:.1f} |", flush=True)  # fmt: skip
+            floor = "- | -" if args.chunked else f"{ms['floor']:.1f} | {ms['floor'] / ms['total']:.0%}"  # a TE floor
+            print(f"| {name} | {cells} | {ms['total']:.1f} | {floor} | {ms['policy after render']:.1f} |", flush=True)
             if not args.breakdown_only:
-                throughput += episodes_per_minute(name, ckpt, render, args.episodes, args.workers, Path(tmp))
+                throughput += episodes_per_minute(name, ckpt, render, args.episodes, args.workers, Path(tmp),
+                                                  temporal_ensemble="off" if args.chunked else "on")  # fmt: skip
     if throughput:
         print()
         print("| case | workers | episodes | wall s | episodes/min | speed-up |")
@@ -211,15 +233,21 @@ def main() -> None:
 
 
 def episodes_per_minute(
-    name: str, ckpt: Path, render: tuple[int, int], episodes: int, workers: list[int], tmp: Path
+    name: str,
+    ckpt: Path,
+    render: tuple[int, int],
+    episodes: int,
+    workers: list[int],
+    tmp: Path,
+    temporal_ensemble: str = "on",
 ) -> list[str]:
-    """One table row per worker count: `evaluate` on `episodes` episodes of transfer cube with temporal ensemble;
-    the speed-up is against the first worker count."""
+    """One table row per worker count: `evaluate` on `episodes` episodes of transfer cube (temporal ensemble "on"
+    or "off"); the speed-up is against the first worker count."""
     rows, base = [], None
     for n in workers:
         t0 = time.perf_counter()
-        evaluate(ckpt, tasks=["transfer_cube"], episodes=episodes, seeds=1, temporal_ensemble="on", workers=n,
-                 render_size=render, shadows=False, out=tmp / f"ev{n}", progress=False)  # fmt: skip
+        evaluate(ckpt, tasks=["transfer_cube"], episodes=episodes, seeds=1, temporal_ensemble=temporal_ensemble,
+                 workers=n, render_size=render, shadows=False, out=tmp / f"ev{n}", progress=False)  # fmt: skip
         wall = time.perf_counter() - t0
         rate = 60 * episodes / wall
         base = base or rate

@@ -128,11 +128,19 @@ class DeployedPolicy:
             self.belief = 0
             observation = env_td["observation"]
             self.start_state = observation["env_state"].clone() if "env_state" in observation else None
-        td = self.policy_input(env_td)
+        if first or self.queries_next():
+            td = self.policy_input(env_td)
+        else:  # plays the chunk in hand: the observation (images maybe not rendered) is not read
+            td = TensorDict({}, batch_size=[1], device=self.device)
         td["is_init"] = torch.tensor([[first]], device=self.device)
         action = self.executor(td)[ACTION]  # [1, 14] normalised
         self.belief = self.believed_task()
         return self.processor.action(action, self.belief)[0].cpu()
+
+    def queries_next(self) -> bool:
+        """Whether the next :meth:`act` queries the network, so reads the observation: every step with the
+        temporal ensemble, once a chunk is played out without it (an episode's first step always does)."""
+        return self.executor.queries_next()
 
     def believed_task(self) -> int:
         """argmax psi of the last query (the current belief without a prototype; the oracle's task with one)."""

@@ -13,7 +13,7 @@ from torchrl.envs import EnvCreator, ParallelEnv
 from torchrl.envs.utils import check_env_specs
 
 from maeact.envs import TASKS, get_task
-from maeact.envs.aloha import INIT_ENV_STATE_KEY, AlohaEnv
+from maeact.envs.aloha import INIT_ENV_STATE_KEY, RENDER_KEY, AlohaEnv
 
 
 def test_mujoco_gl_defaults_to_egl():
@@ -92,6 +92,19 @@ def test_reset_with_given_object_poses():
     pose = torch.tensor([0.05, 0.45, 0.05, 1.0, 0, 0, 0], dtype=torch.float64)
     td = env.reset(TensorDict({INIT_ENV_STATE_KEY: pose}, []))
     np.testing.assert_allclose(td["observation", "env_state"].numpy(), pose.numpy(), atol=1e-6)
+
+
+def test_a_step_can_leave_the_images_out():
+    """``"render"`` False: the next observation has no images (a policy playing its chunk reads none); the
+    physics is the same."""
+    env = AlohaEnv("transfer_cube", cameras=["top"], image_size=(24, 32), seed=0)
+    td = env.reset()
+    td["action"] = env.action_spec.zero()
+    skipped = env.step(td.clone().set(RENDER_KEY, torch.tensor(False)))["next", "observation"]
+    env.reset(TensorDict({INIT_ENV_STATE_KEY: td["observation", "env_state"]}, []))
+    rendered = env.step(td.clone())["next", "observation"]
+    assert "images" not in skipped.keys() and rendered["images", "top"].shape == (3, 24, 32)  # noqa: SIM118 (TensorDict)
+    torch.testing.assert_close(skipped["qpos"], rendered["qpos"])
 
 
 def test_action_bounds_are_joint_ranges():

@@ -345,3 +345,27 @@ def test_episode_success_is_the_top_reward_stage_of_the_episodes_own_task():
         assert episode_success({"task": task, "max_reward": top})
         assert not episode_success({"task": task, "max_reward": top - 1})
         assert reached_goal(task, top) and not reached_goal(task, 0)
+
+
+def test_chunked_rollouts_render_only_the_observations_the_policy_reads(image_ckpt, monkeypatch):
+    """Without temporal ensemble the policy reads one observation per chunk: only those are rendered, and the
+    episode is the one of a rollout that renders every step (a recording does); with the ensemble every step
+    is read, so rendered."""
+    from maeact.envs.sim import Sim
+    from maeact.evaluation.rollout import EpisodeJob, RolloutWorker
+
+    renders: list[str] = []
+    render = Sim.render
+    monkeypatch.setattr(Sim, "render", lambda sim, camera: renders.append(camera) or render(sim, camera))
+    worker = RolloutWorker()
+
+    def episode(temporal_ensemble: bool, record: bool = False) -> tuple[str, int]:
+        renders.clear()
+        job = EpisodeJob(str(image_ckpt), "transfer_cube", EVAL_SEED_BASE, 0, temporal_ensemble, (48, 64), False,
+                         max_steps=25, record=record)  # fmt: skip
+        return worker.run(job).digest, len(renders)
+
+    chunked, chunked_renders = episode(temporal_ensemble=False)
+    assert chunked_renders == 3  # the reset's observation, then those of steps 10 and 20 (C = 10)
+    assert episode(temporal_ensemble=False, record=True) == (chunked, 26)  # every step, the same episode
+    assert episode(temporal_ensemble=True)[1] == 26

@@ -96,8 +96,10 @@ def test_chunk_executor_queries_every_c_steps_per_env(execute_steps):
     for step in range(20):
         is_init = [env in resets.get(step, ()) for env in range(B)]
         calls_before = len(record.calls)
+        announced = executor.queries_next()  # what a rollout reads to skip rendering between queries
         action = executor(step_input(is_init))["action"]
         assert len(record.calls) - calls_before <= 1, "at most one batched policy call per step"
+        assert (len(record.calls) > calls_before) == (announced or any(is_init))
         for call in record.calls[calls_before:]:
             for env, chunk in call:
                 queried_at[env].append(step)

@@ -20,6 +20,9 @@ log = logging.getLogger(__name__)
 
 INIT_ENV_STATE_KEY = "init_env_state"
 """Optional reset input: object poses to start from (else they are drawn from the env's own generator)."""
+RENDER_KEY = "render"
+"""Optional step input: False leaves the images out of the next observation (a chunk executor between its
+queries reads none, and rendering is most of an image rollout's step); absent or True: rendered."""
 
 
 class AlohaEnv(EnvBase):
@@ -29,7 +32,8 @@ class AlohaEnv(EnvBase):
     ([3, H, W] uint8, only the cameras asked for), ``"reward"`` (the stage 0-4 reached this step) and
     ``"success"`` (reward 4 reached at some step of this episode). Episodes truncate after `max_steps`.
     Object placement is drawn from a ``numpy.random.Generator`` owned by the env (`set_seed`), or given
-    per reset with ``"init_env_state"`` in the reset tensordict.
+    per reset with ``"init_env_state"`` in the reset tensordict. A step with ``"render"`` False renders no
+    image into its next observation (the observation then lacks ``"images"``).
 
     Args:
         task: task name or spec (see `maeact.envs.TASKS`).
@@ -109,13 +113,14 @@ class AlohaEnv(EnvBase):
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         action = tensordict["action"].detach().cpu().numpy()
+        render = bool(tensordict.get(RENDER_KEY, True))
         try:
-            obs, reward = self.sim.step(action)
+            obs, reward = self.sim.step(action, render=render)
             terminated = False
         except PhysicsError as e:
             # A wild command made the simulation diverge: end the episode (reward 0) instead of the process.
             log.warning("%s: physics diverged at step %d (%s); episode terminated", self.task.name, self._t, e)
-            obs, reward, terminated = self.sim.observe(), 0, True
+            obs, reward, terminated = self.sim.observe(render=render), 0, True
         self._t += 1
         self._success = self._success or reward >= self.task.max_reward
         truncated = self._t >= self.max_steps

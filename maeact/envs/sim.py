@@ -79,8 +79,9 @@ class Sim:
         self.gripper_command = np.zeros(2)
         return self.observe()
 
-    def step(self, action: np.ndarray) -> tuple[dict, int]:
-        """Joint env: 14-D joint targets. End-effector env: 16-D [xyz, quat, gripper] per arm."""
+    def step(self, action: np.ndarray, *, render: bool = True) -> tuple[dict, int]:
+        """Joint env: 14-D joint targets. End-effector env: 16-D [xyz, quat, gripper] per arm. ``render=False``
+        leaves the images out of the observation (see :meth:`observe`)."""
         action = np.asarray(action, dtype=np.float64)
         if self.end_effector:
             left, right = action[:8], action[8:]
@@ -93,7 +94,7 @@ class Sim:
         else:
             ctrl = robot.joint_ctrl(action)
         step_physics(self.physics, ctrl)
-        return self.observe(), self.reward()
+        return self.observe(render=render), self.reward()
 
     def reward(self) -> int:
         return self.task.reward(self._contacts.update(self.physics))
@@ -107,14 +108,16 @@ class Sim:
         )
 
     # -- observation -------------------------------------------------------------------------------------------
-    def observe(self) -> dict:
+    def observe(self, *, render: bool = True) -> dict:
+        """qpos, qvel, the objects' poses and, with ``render`` and cameras, one image per camera. Rendering is
+        most of a step's cost in software GL, and a policy that plays a chunk between queries reads no image."""
         d = self.physics.data
         obs = {
             "qpos": robot.qpos14(d.qpos),
             "qvel": robot.qvel14(d.qvel),
             "env_state": self.env_state(),
         }
-        if self.cameras:
+        if render and self.cameras:
             obs["images"] = {cam: self.render(cam) for cam in self.cameras}
         return obs
 

@@ -146,7 +146,7 @@ class RolloutWorker:
         from tensordict import TensorDict
 
         from maeact.deploy import DeployedPolicy
-        from maeact.envs.aloha import INIT_ENV_STATE_KEY
+        from maeact.envs.aloha import INIT_ENV_STATE_KEY, RENDER_KEY
 
         policy, recipe, processor = self.policy(job.ckpt, job.channels_last)
         cameras = tuple(recipe.model.cameras) if recipe.model.observation == "images" else ()
@@ -173,6 +173,8 @@ class RolloutWorker:
             if probs is not None:
                 beliefs[int(probs.argmax())] += 1
             td["action"] = action
+            # only the observations the policy reads are rendered (a recording shows every step)
+            td[RENDER_KEY] = torch.tensor(job.record or deployed.queries_next())
             td = env.step(td)
             if on_step is not None:
                 on_step(env, td)

@@ -51,6 +51,11 @@ class _Executor(TensorDictModuleBase):
         """Forget every env's past chunks; the next call queries the policy for all envs."""
         self._started = None
 
+    def queries_next(self) -> bool:
+        """Whether the next call queries the policy for some env, so reads the observation (an env flagged
+        ``"is_init"`` then queries regardless). Between queries a caller may leave the observation out."""
+        return True
+
     def _reset_mask(self, td: TensorDictBase) -> Tensor:
         """[B] bool: envs whose state starts afresh at this step."""
         batch = td.batch_size[0]
@@ -129,6 +134,11 @@ class ChunkExecutor(_Executor):
         action = self.chunk[batch, self.step]
         self.step += 1
         return action
+
+    def queries_next(self) -> bool:
+        if self._started is None or not self._allocated:
+            return True
+        return bool((self.step >= self._interval).any())
 
     def _allocate(self, pred: Tensor) -> None:
         chunk = pred.shape[1]
