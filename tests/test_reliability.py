@@ -23,7 +23,11 @@ import numpy as np
 import pytest
 import torch
 
-from maeact.checkpoint import read_checkpoint
+from maeact.checkpoint import read_checkpoint, save_checkpoint
+from maeact.config import load_recipe
+from maeact.data.dataset import TaskDatasets
+from maeact.evaluation import evaluate
+from maeact.modules import build_policy
 
 from .conftest import TINY_MAE_ACT
 
@@ -157,14 +161,14 @@ def test_interrupted_collection_resumes_to_identical_files(tmp_path):
 
 def test_evaluation_killed_half_way_resumes_to_the_same_report(tiny_dataset_root, tmp_path):
     """`maeact eval` killed after some episodes reruns only the rest (its journal), and reports what an
-    uninterrupted run reports; a journal of another checkpoint is not trusted."""
-    run = tmp_path / "run"
-    subprocess.run(_train_cmd(tiny_dataset_root, tmp_path / "cache", run, "train.steps=2", "train.ckpt_every=2"),
-                   env=_env(), check=True, capture_output=True)  # fmt: skip
-    ckpt = run / "last.pt"
+    uninterrupted run reports; a journal of another checkpoint is not trusted. The killed and the resumed runs
+    are the command line; the references are its `evaluate` call in this process (the same protocol)."""
+    ckpt = _untrained_mae_act(tiny_dataset_root, tmp_path / "run")
     args = ["eval", "--ckpt", str(ckpt), "--episodes", "6", "--seeds", "1", "--max-steps", "40"]
+    protocol = {"episodes": 6, "seeds": 1, "max_steps": 40, "progress": False}
     whole, split = tmp_path / "whole", tmp_path / "split"
-    subprocess.run([*MAEACT, *args, "--out", str(whole)], env=_env(), check=True, capture_output=True)
+    evaluate(ckpt, out=whole, **protocol)
+    a = json.loads((whole / "eval.json").read_text())
     journal = split / "episodes.journal.jsonl"
 
     def journalled() -> int:
@@ -182,8 +186,8 @@ def test_evaluation_killed_half_way_resumes_to_the_same_report(tiny_dataset_root
     done = subprocess.run([*MAEACT, *args, "--out", str(split)], env=_env(), capture_output=True, text=True)
     assert done.returncode == 0, done.stderr[-2000:]
     assert f"resuming: {kept} episodes" in done.stdout + done.stderr
-    a, b = (json.loads((p / "eval.json").read_text()) for p in (whole, split))
-    assert b["resumed_episodes"] == kept
+    b = json.loads((split / "eval.json").read_text())
+    assert b["resumed_episodes"] == kept and "resumed_episodes" not in a
     assert a["episodes"] == b["episodes"] and a["summary"] == b["summary"] and a["confusion"] == b["confusion"]
     assert not journal.exists()  # removed once eval.json is written
     # The same journal under another checkpoint's hash, its episodes made failures: ignored, not merged.
@@ -195,10 +199,20 @@ def test_evaluation_killed_half_way_resumes_to_the_same_report(tiny_dataset_root
     (other / "episodes.journal.jsonl").write_text(
         "\n".join(json.dumps(e) for e in [{"checkpoint_sha256": "0" * 64}, *forged]) + "\n"
     )
-    again = subprocess.run([*MAEACT, *args, "--out", str(other)], env=_env(), capture_output=True, text=True)
-    assert again.returncode == 0 and "resuming" not in again.stdout + again.stderr
-    assert json.loads((other / "eval.json").read_text())["episodes"] == a["episodes"]
+    evaluate(ckpt, out=other, **protocol)
+    again = json.loads((other / "eval.json").read_text())
+    assert "resumed_episodes" not in again and again["episodes"] == a["episodes"]
     print(f"\nevaluation killed after {kept} of {len(a['episodes'])} episodes, resumed: same episodes and summary")
+
+
+def _untrained_mae_act(root: Path, folder: Path) -> Path:
+    """A real (untrained) tiny MAE-ACT checkpoint, statistics from the tiny episodes: what an evaluation needs,
+    without a training process."""
+    recipe = load_recipe("mini/mae_act_ukh", [*TRAIN, f"data.root={root}", f"data.cache_dir={folder / 'cache'}"])
+    ds = TaskDatasets.build(recipe.data, chunk_size=recipe.model.chunk_size, observation="state", progress=False)
+    torch.manual_seed(0)
+    policy = build_policy(recipe.model)
+    return save_checkpoint(folder / "last.pt", recipe=recipe, policy=policy, processor=ds.processor, step=0)
 
 
 def _is_json(line: str) -> bool:
