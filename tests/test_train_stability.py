@@ -173,9 +173,9 @@ def test_task_losses_split_the_total_except_the_cross_task_term(tiny_dataset_roo
     recipe = tiny(tiny_dataset_root, cache_dir, Path("unused"))
     data = TaskDatasets.build(recipe.data, chunk_size=recipe.model.chunk_size, observation="state", progress=False)
     batch = next(data.batches("train", 4, generator=torch.Generator().manual_seed(0)))
+    torch.manual_seed(0)  # the weights too: not whatever the tests before left in the global generator
     loss = build_loss(recipe.loss, build_policy(recipe.model), num_tasks=2)
     loss.per_task = True
-    torch.manual_seed(0)
     out = loss(batch)
     total = sum(v for k, v in out.items() if k.startswith("loss"))
     cross = total - out["task_losses"].sum()
@@ -183,7 +183,9 @@ def test_task_losses_split_the_total_except_the_cross_task_term(tiny_dataset_roo
         out[f"kl_gaussian_task{t}"] for t in range(2)
     )
     assert out["task_losses"].shape == (2,) and out["task_losses"].requires_grad
-    assert float(cross.detach()) == pytest.approx(float(symkl.detach()), abs=1e-5)
+    # a difference of fp32 sums of the total's size (~130 here, where one ulp is 1.5e-5): tolerance relative to it
+    tolerance = 1e-6 * (1.0 + float(total.detach().abs()))
+    assert float(cross.detach()) == pytest.approx(float(symkl.detach()), abs=tolerance)
 
 
 @pytest.mark.parametrize("method", ["sum", "pcgrad"])
