@@ -126,7 +126,7 @@ class ChunkExecutor(_Executor):
             self.chunk.copy_(pred)
             self.step.zero_()
         else:
-            need = fresh | (self.step >= self._interval)
+            need = fresh | self._played_out()
             if need.any():
                 self.chunk[need] = self._query(td, None if need.all() else need).to(self.chunk.dtype)
                 self.step[need] = 0
@@ -138,7 +138,11 @@ class ChunkExecutor(_Executor):
     def queries_next(self) -> bool:
         if self._started is None or not self._allocated:
             return True
-        return bool((self.step >= self._interval).any())
+        return bool(self._played_out().any())
+
+    def _played_out(self) -> Tensor:
+        """[B] bool: envs whose chunk has had its ``execute_steps`` played (the one rule for a next query)."""
+        return self.step >= self._interval
 
     def _allocate(self, pred: Tensor) -> None:
         chunk = pred.shape[1]
