@@ -1,11 +1,13 @@
-"""Shared fixtures: tiny real datasets (small images, no shadows) collected once per test session."""
+"""Shared fixtures: tiny real datasets (small images, no shadows) collected once per test run."""
 
 from __future__ import annotations
 
+import shutil
 from pathlib import Path
 
 import pytest
 import torch
+from filelock import FileLock
 
 from maeact.data.collect import collect
 
@@ -22,12 +24,30 @@ TINY_MAE_ACT = ["data.tasks=[transfer_cube,insertion]", "model.observation=state
 TINY = {"image_size": (24, 32), "shadows": False, "progress": False}
 
 
-@pytest.fixture(scope="session")
-def tiny_dataset_root(tmp_path_factory) -> Path:
-    """Two scripted episodes per task at 24x32, top camera, in data/sim_<task>_scripted folders."""
-    root = tmp_path_factory.mktemp("data")
+def _collect_tiny(root: Path) -> None:
     for task in ("transfer_cube", "insertion"):
         collect(task, 2, root / f"sim_{task}_scripted", seed=0, **TINY)
+
+
+@pytest.fixture(scope="session")
+def tiny_dataset_root(tmp_path_factory, worker_id) -> Path:
+    """Two scripted episodes per task at 24x32, top camera, in data/sim_<task>_scripted folders.
+
+    Collected once per test run, not once per xdist worker: 1600 rendered frames cost ~40-80 s, and every worker
+    building its own copy spent that on each of the 2 cores' workers. The first worker to get here collects it
+    under a lock in the run's shared temp folder; the others wait and read the same files (tests only read it).
+    """
+    if worker_id == "master":  # not under xdist
+        root = tmp_path_factory.mktemp("data")
+        _collect_tiny(root)
+        return root
+    root = tmp_path_factory.getbasetemp().parent / "tiny_data"
+    with FileLock(f"{root}.lock"):
+        done = root / ".collected"
+        if not done.is_file():
+            shutil.rmtree(root, ignore_errors=True)  # a worker that died half-way leaves a partial folder
+            _collect_tiny(root)
+            done.touch()
     return root
 
 
