@@ -14,7 +14,8 @@
 # FORCE=1 reruns it); an interrupted row continues training from last.pt and evaluation from its episode journal.
 # Done 2026-12-17: the unified twin of the stable-training ablation (seeds 0, 1: 0.53, 0.01), the MAE-ACT
 # presence screen (seeds 0, 1, 2: 0.69, 0.40, 0.18) and D 128 seeds 1-2 (the goal's 3 seeds). Next: the
-# twin's third seed, the MAE-ACT PCGrad screen and presence flags at 12000 steps; the D 256 rows
+# twin's third seed, the MAE-ACT PCGrad screen (both done since) and presence flags at 12000 steps (3 seeds, two
+# side by side: ~3 h each on one core of a 2-core EPYC); the D 256 rows
 # in fp32 as the rows they are compared with (mae_act_ukh_d256 was trained in fp32; bf16 would be 1.6x faster a
 # step on a CPU with AMX/AVX512-BF16 and learns the same, results/fastpath-state, but an AVX2-only CPU emulates
 # it, ~5x slower); then the image variant (`images`, ~4 h a row).
@@ -34,6 +35,7 @@ QUEUE_A=(
   "study/act_unified_d128 1 $D128_AMP" "study/mae_act_ukh_d128 1 $D128_AMP"
   "study/mae_act_ukh_d256_presence 1"                                       # H4 for MAE-ACT: the third seed
   "study/mae_act_ukh_d256_pcgrad 0"                                                       # H3 for MAE-ACT
+  "study/mae_act_ukh_d256_presence_long 1" "study/mae_act_ukh_d256_presence_long 2"  # H4 x H2: its 3 seeds
 )
 QUEUE_B=(
   "study/mae_act_u_d256_long 2" "study/act_separate_insertion_d256_unstable 1"
