@@ -25,8 +25,11 @@ TINY = {"image_size": (24, 32), "shadows": False, "progress": False}
 
 
 def _collect_tiny(root: Path) -> None:
+    # Two worker processes, one episode each: the other xdist worker is usually blocked on the lock meanwhile, so
+    # its core renders instead of idling (93.5 -> 48.6 s alone on 2 cores; the files are the same for any number
+    # of workers, tests/test_collect.py).
     for task in ("transfer_cube", "insertion"):
-        collect(task, 2, root / f"sim_{task}_scripted", seed=0, **TINY)
+        collect(task, 2, root / f"sim_{task}_scripted", seed=0, workers=2, **TINY)
 
 
 @pytest.fixture(scope="session")
