@@ -15,7 +15,7 @@
 # Done 2026-12-17: the unified twin of the stable-training ablation (seeds 0, 1: 0.53, 0.01), the MAE-ACT
 # presence screen (seeds 0, 1, 2: 0.69, 0.40, 0.18) and D 128 seeds 1-2 (the goal's 3 seeds). Next: the
 # twin's third seed, the MAE-ACT PCGrad screen (both done since) and presence flags at 12000 steps (3 seeds, two
-# side by side: ~3 h each on one core of a 2-core EPYC); the D 256 rows
+# side by side: ~1.4 s a step each on one core of a 2-core EPYC, ~4.7 h of training a seed); the D 256 rows
 # in fp32 as the rows they are compared with (mae_act_ukh_d256 was trained in fp32; bf16 would be 1.6x faster a
 # step on a CPU with AMX/AVX512-BF16 and learns the same, results/fastpath-state, but an AVX2-only CPU emulates
 # it, ~5x slower); then the image variant (`images`, ~4 h a row).

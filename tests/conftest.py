@@ -36,14 +36,20 @@ def _collect_tiny(root: Path) -> None:
 def tiny_dataset_root(tmp_path_factory, worker_id) -> Path:
     """Two scripted episodes per task at 24x32, top camera, in data/sim_<task>_scripted folders.
 
-    Collected once per test run, not once per xdist worker: 1600 rendered frames cost ~40-80 s, and every worker
-    building its own copy spent that on each of the 2 cores' workers. The first worker to get here collects it
-    under a lock in the run's shared temp folder; the others wait and read the same files (tests only read it).
+    Collected once per test run, not once per xdist worker (1600 rendered frames, ~50-95 s here): the first worker
+    to get here collects it under a lock in the run's shared temp folder (above the workers' own), the others wait
+    and use the same files. Tests read the episodes; a dataset cache built beside them under ``.cache`` is safe to
+    share, its builds being atomic (tests/test_dataset.py).
     """
-    if worker_id == "master":  # not under xdist
-        root = tmp_path_factory.mktemp("data")
-        _collect_tiny(root)
-        return root
+    base = tmp_path_factory.getbasetemp()
+    root = (base if worker_id == "master" else base.parent) / "tiny_data"  # "master": not under xdist
+    with FileLock(f"{root}.lock"):
+        done = root / ".collected"
+        if not done.is_file():
+            shutil.rmtree(root, ignore_errors=True)  # a worker that died half-way leaves a partial folder
+            _collect_tiny(root)
+            done.touch()
+    return root
     root = tmp_path_factory.getbasetemp().parent / "tiny_data"
     with FileLock(f"{root}.lock"):
         done = root / ".collected"
