@@ -13,12 +13,12 @@
 # A row whose results are already in results/cpu-study-2 is skipped, on a fresh machine too (study_row.sh;
 # FORCE=1 reruns it); an interrupted row continues training from last.pt and evaluation from its episode journal.
 # Done 2026-12-17: the unified twin of the stable-training ablation (seeds 0, 1: 0.53, 0.01), the MAE-ACT
-# presence screen (seeds 0, 1, 2: 0.69, 0.40, 0.18) and D 128 seeds 1-2 (the goal's 3 seeds). Next: the
-# twin's third seed, the MAE-ACT PCGrad screen (both done since) and presence flags at 12000 steps (3 seeds, two
-# side by side: ~1.4 s a step each on one core of a 2-core EPYC, ~4.7 h of training a seed); the D 256 rows
-# in fp32 as the rows they are compared with (mae_act_ukh_d256 was trained in fp32; bf16 would be 1.6x faster a
-# step on a CPU with AMX/AVX512-BF16 and learns the same, results/fastpath-state, but an AVX2-only CPU emulates
-# it, ~5x slower); then the image variant (`images`, ~4 h a row).
+# presence screen (seeds 0, 1, 2: 0.69, 0.40, 0.18) and D 128 seeds 1-2 (the goal's 3 seeds); since then the
+# twin's third seed and the MAE-ACT PCGrad screen. Next: presence flags at 12000 steps, seeds 0 and 1 side by
+# side (~1.4 s a step each on one core of a 2-core EPYC, ~4.7 h of training a seed; the D 256 rows in fp32 as
+# the rows they are compared with: bf16 would be 1.6x faster a step on a CPU with AMX/AVX512-BF16 and learns the
+# same, results/fastpath-state, but an AVX2-only CPU emulates it, ~5x slower); then the image variant's episodes
+# and its four rows (seed 0, ~4 h a row), one per core; then presence flags' third seed.
 # Every row also evaluates last.pt when the selection picked an earlier step (ALSO_LAST=1).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -27,6 +27,10 @@ export ALSO_LAST=1
 # their other seeds do too where bf16 is native, and in fp32 where a CPU would only emulate it (~5x slower).
 native_bf16="from maeact.fastpath import cpu_has_native_bf16 as n; print(str(n()).lower())"
 D128_AMP=train.amp=$(.venv/bin/python -c "$native_bf16")
+# The image variant (seed 0), each queue's separate row first: a unified row needs both tasks' episodes, which
+# `collect-images` (scripts/collect_images.sh, locked) collects for both queues before either queue's first row.
+IMAGES_A=("study/act_separate_insertion_images 0" "study/act_unified_images 0")
+IMAGES_B=("study/act_separate_transfer_cube_images 0" "study/mae_act_ukh_images 0")
 QUEUE_A=(
   "study/mae_act_uh_d256_long 2" "study/act_separate_insertion_d256_unstable 2"  # skipped once their results exist
   "study/act_unified_d256_unstable 0" "study/act_unified_d256_unstable 1"                 # stable training
@@ -35,8 +39,10 @@ QUEUE_A=(
   "study/act_unified_d128 1 $D128_AMP" "study/mae_act_ukh_d128 1 $D128_AMP"
   "study/mae_act_ukh_d256_presence 1"                                       # H4 for MAE-ACT: the third seed
   "study/mae_act_ukh_d256_pcgrad 0"                                                       # H3 for MAE-ACT
-  "study/mae_act_ukh_d256_presence_long 1" "study/mae_act_ukh_d256_presence_long 2"  # H4 x H2: its 3 seeds
-)
+  "study/mae_act_ukh_d256_presence_long 1"                                          # H4 x H2 (seed 0: queue B)
+  collect-images "${IMAGES_A[@]}"      # the image variant (seed 0) on both cores once presence seeds 0-1 are done
+  "study/mae_act_ukh_d256_presence_long 2"  # H4 x H2's third seed, after the image rows (which the issue asks
+)                                          # for; this seed replicates a lever the verdict does not rest on)
 QUEUE_B=(
   "study/mae_act_u_d256_long 2" "study/act_separate_insertion_d256_unstable 1"
   "study/mae_act_ukh_d256_presence 0" "study/mae_act_ukh_d256_presence 2"                 # H4 for MAE-ACT
@@ -44,9 +50,8 @@ QUEUE_B=(
   "study/act_unified_d128 2 $D128_AMP" "study/mae_act_ukh_d128 2 $D128_AMP"
   "study/act_unified_d256_unstable 2"                                        # the third seed (0.53, 0.01 so far)
   "study/mae_act_ukh_d256_presence_long 0"   # H4 x H2: flags lift MAE-ACT at 3000 steps; do they at 12000 (~5 h)?
+  collect-images "${IMAGES_B[@]}"
 )
-IMAGES_A=("study/act_unified_images 0" "study/act_separate_insertion_images 0")
-IMAGES_B=("study/mae_act_ukh_images 0" "study/act_separate_transfer_cube_images 0")
 figures() {  # the verdict's comparisons: each pair b - a with a bootstrap interval over seeds and episodes
   # (--pending: a pair whose row is still queued is listed as pending until that row has results)
   .venv/bin/python viz/study.py results/cpu-study-2 --out results/cpu-study-2/figures --pending \
@@ -66,14 +71,13 @@ figures() {  # the verdict's comparisons: each pair b - a with a bootstrap inter
     --compare act_unified_d256 act_unified_d256_unstable --compare mae_act_ukh_d256 mae_act_ukh_d256_presence \
     --compare act_separate_d256 mae_act_ukh_d256_presence \
     --compare mae_act_ukh_d256_long mae_act_ukh_d256_presence_long \
-    --compare act_separate_d256_long mae_act_ukh_d256_presence_long
+    --compare act_separate_d256_long mae_act_ukh_d256_presence_long \
+    --compare act_separate_images act_unified_images --compare act_separate_images mae_act_ukh_images \
+    --compare act_unified_images mae_act_ukh_images
 }
 if [ "${1:-}" = figures ]; then figures; exit 0; fi
 if [ "${1:-}" = images ]; then  # recipes/_base/study_images.yaml: where its episodes go and why 120x160
-  for task in insertion transfer_cube; do
-    .venv/bin/maeact collect --task $task --episodes 50 --image-size 120x160 --no-shadows \
-      --out data/images_120x160/sim_${task}_scripted
-  done
+  bash scripts/collect_images.sh
   mkdir -p logs
   bash scripts/study_queue.sh "${IMAGES_A[@]}" > logs/study_images_a.log 2>&1 &
   bash scripts/study_queue.sh "${IMAGES_B[@]}" > logs/study_images_b.log 2>&1 &
