@@ -27,7 +27,7 @@ from peer_lerobot import BATCH, CHUNK, SHAPES  # the shapes are defined once, be
 from policy import make_batch, timed, train_step_fn  # bench/policy.py: the same step everywhere
 
 import maeact  # noqa: F401  (before tensordict: preloads triton ahead of EGL)
-from maeact.fastpath import resolve_amp, resolve_channels_last
+from maeact.fastpath import resolve_amp, resolve_training_channels_last
 from maeact.modules import ModelConfig, build_policy
 
 DEFAULT_PEER = Path("/work/lerobot-venv/bin/python")
@@ -81,7 +81,8 @@ def main() -> None:
     torch.set_num_threads(args.threads)
     shapes = [s for s in args.shapes.split(",") if s]
     cpu = torch.device("cpu")
-    amp, channels_last = resolve_amp("auto", "images", cpu), resolve_channels_last("auto", "images")
+    amp = resolve_amp("auto", "images", cpu)
+    channels_last = resolve_training_channels_last("auto", "images", cpu, amp)
     peer = {}
     if not args.no_peer:
         if not args.peer_python.is_file():

@@ -3,6 +3,7 @@
     .venv/bin/python bench/train.py                          # mini configs, then the reference config once
     .venv/bin/python bench/train.py --skip-reference         # mini configs only (about a minute)
     .venv/bin/python bench/train.py --skip-reference --study --only "study"   # D 256 state-only, fp32 vs bf16
+    .venv/bin/python bench/train.py --skip-reference --skip-mini --study --only images --data-root data/images_120x160
     .venv/bin/python bench/train.py --data-root /data/aloha  # episodes in <root>/sim_<task>_scripted
 
 Each case loads a recipe, assembles the same run ``maeact train`` would (dataset feed, policy, loss, AdamW,
@@ -55,6 +56,12 @@ STUDY = (  # the second study's state-only D 256 rows, fp32 (as they were traine
     Case("study state D 256, 2 tasks, fp32", "study/mae_act_ukh_d256", 10, ("train.amp=false",)),
     Case("study state D 256, 2 tasks, bf16", "study/mae_act_ukh_d256", 10, ("train.amp=true",)),
     Case("study state D 256, 6 tasks, bf16", "mini/mae_act_ukh_six", 10, ("train.amp=true",)),
+    # the study's image rows (60x80, --data-root data/images_120x160) in fp32, contiguous vs channels-last:
+    # the evidence behind train.channels_last=auto on a CPU without bf16 autocast (maeact.fastpath)
+    Case("study images 1 task, fp32", "study/act_separate_insertion_images", 6, ("train.channels_last=false",)),
+    Case("study images 1 task, fp32 + CL", "study/act_separate_insertion_images", 6, ("train.channels_last=true",)),
+    Case("study images 2 tasks, fp32", "study/act_unified_images", 10, ("train.channels_last=false",)),
+    Case("study images 2 tasks, fp32 + CL", "study/act_unified_images", 10, ("train.channels_last=true",)),
 )
 REFERENCE = Case("reference ACT, 480x640", "act_separate_transfer_cube", 3)
 

@@ -8,9 +8,13 @@ matrices are small (D 128-256, ~20 tokens): the D 128 state-only mini's step is 
 (`bench/floor.py`), and every state-only result of this project (the CPU studies) was measured in fp32, so
 ``auto`` keeps them there while those studies run. A multi-task state-only row gains 1.6x a step in bf16 and
 learns the same (`results/fastpath-state`): a new study sets ``train.amp=true``.
-channels-last memory format serves the convolutions, so ``auto`` turns it on for image policies. An explicit
-true/false always wins. `resolve_fast_path` writes the decision into the recipe before the run folder's
-config.yaml is written, so the record says what ran.
+channels-last memory format serves the convolutions: in training ``auto`` turns it on for image policies on CUDA
+and, on a CPU, together with bf16 autocast (oneDNN's fast convolutions there). In fp32 on a CPU it does not pay:
+the study's 60x80 image rows on a 2-core AVX2 EPYC, 1 thread, a second training on the other core, ran a
+one-task step in 1.01-1.20 s contiguous vs 1.39-1.52 s channels-last, and a two-task step level within the noise
+(2.13 vs 2.30 s over 10 steps; results/bench/train_images_channels_last.txt), so fp32 CPU training stays
+contiguous. An explicit true/false always wins. `resolve_fast_path` writes the decision into the recipe before
+the run folder's config.yaml is written, so the record says what ran.
 
 Evaluation queries at batch 1, where small images make bf16 a loss on a CPU (:func:`resolve_inference_fast_path`,
 `bench/inference.py`, 1 thread, ms per query, fp32 / fp32 + channels-last / bf16 / bf16 + channels-last):
@@ -74,19 +78,25 @@ def warn_if_emulated_bf16(amp: bool, device: torch.device, key: str = "train.amp
 
 
 def resolve_channels_last(setting: bool | str, observation: str) -> bool:
-    """channels-last on or off: `setting` when it is a bool; ``auto`` = on for image policies."""
+    """channels-last for batch-1 rollouts: `setting` when it is a bool; ``auto`` = on for image policies."""
     if isinstance(setting, bool):
         return setting
     return observation == "images"
 
 
+def resolve_training_channels_last(setting: bool | str, observation: str, device: torch.device, amp: bool) -> bool:
+    """channels-last in training: `setting` when it is a bool; ``auto`` = an image policy on CUDA, or on a CPU
+    under bf16 autocast (where it was measured to pay; fp32 CPU convolutions ran slower channels-last)."""
+    if isinstance(setting, bool):
+        return setting
+    return observation == "images" and (device.type == "cuda" or amp)
+
+
 def resolve_fast_path(recipe: RecipeConfig, device: torch.device) -> RecipeConfig:
     """Replace ``auto`` in ``recipe.train.amp`` / ``channels_last`` by what it means on `device` (in place)."""
     cfg, observation = recipe.train, recipe.model.observation
-    amp, channels_last = (
-        resolve_amp(cfg.amp, observation, device),
-        resolve_channels_last(cfg.channels_last, observation),
-    )
+    amp = resolve_amp(cfg.amp, observation, device)
+    channels_last = resolve_training_channels_last(cfg.channels_last, observation, device, amp)
     if "auto" in (cfg.amp, cfg.channels_last):
         log.info("fast path (%s policy on %s): amp=%s, channels_last=%s", observation, device.type, amp, channels_last)
     warn_if_emulated_bf16(amp, device)

@@ -16,7 +16,7 @@ import torch.multiprocessing as mp
 from maeact.checkpoint import CheckpointError, read_checkpoint
 from maeact.cli import run_train_cli
 from maeact.config import RecipeConfig, RecipeError, load_recipe
-from maeact.fastpath import cpu_has_native_bf16, resolve_amp
+from maeact.fastpath import cpu_has_native_bf16, resolve_amp, resolve_training_channels_last
 from maeact.modules.heads import TaskHeads
 from maeact.training import DistContext, RunFolderError, total_steps, train
 from maeact.training.hooks import truncate_scalars
@@ -205,12 +205,13 @@ def test_image_policy_with_amp_and_channels_last(tiny_dataset_root, cache_dir, t
 
 def test_auto_fast_path_is_recorded_and_resumes(tiny_dataset_root, cache_dir, tmp_path):
     """``auto`` resolves before config.yaml is written (bf16 + channels-last for an image policy where bf16 is
-    native, fp32 for a state-only one), and a resume with ``auto`` again is the same optimisation setting."""
+    native, fp32 and contiguous where it is not and for a state-only one), and a resume with ``auto`` again is
+    the same optimisation setting."""
     image = ["data.tasks=[transfer_cube]", "model.observation=images", "model.queries=positional",
              "model.heads=shared", "loss.latent=false", "train.steps=2", "train.ckpt_every=1"]  # fmt: skip
     out = train(tiny(tiny_dataset_root, cache_dir, tmp_path / "img", *image), progress=False)
     recorded = load_recipe(out / "config.yaml").train
-    assert (recorded.amp, recorded.channels_last) == (cpu_has_native_bf16(), True)
+    assert (recorded.amp, recorded.channels_last) == (cpu_has_native_bf16(), cpu_has_native_bf16())
     again = tiny(tiny_dataset_root, cache_dir, tmp_path / "img", *image, "train.steps=3", "resume=true")
     assert again.train.amp == "auto"
     train(again, progress=False)
@@ -229,6 +230,18 @@ def test_native_bf16_is_read_from_the_cpu_flags(tmp_path):
     cpu = torch.device("cpu")
     assert resolve_amp(True, "state", cpu) and not resolve_amp(False, "images", cpu)
     assert resolve_amp("auto", "images", cpu) == cpu_has_native_bf16() and not resolve_amp("auto", "state", cpu)
+
+
+def test_training_channels_last_follows_the_device_and_bf16():
+    """``auto``: channels-last for an image policy on CUDA, and on a CPU only under bf16 autocast (fp32 CPU
+    convolutions ran slower channels-last, bench/train.py); never for a state-only policy; a bool wins."""
+    cpu, cuda = torch.device("cpu"), torch.device("cuda")
+    assert resolve_training_channels_last("auto", "images", cuda, amp=False)
+    assert resolve_training_channels_last("auto", "images", cpu, amp=True)
+    assert not resolve_training_channels_last("auto", "images", cpu, amp=False)
+    assert not resolve_training_channels_last("auto", "state", cuda, amp=True)
+    assert resolve_training_channels_last(True, "state", cpu, amp=False)
+    assert not resolve_training_channels_last(False, "images", cuda, amp=True)
 
 
 @pytest.mark.parametrize("native", [True, False])
