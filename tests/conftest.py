@@ -50,14 +50,6 @@ def tiny_dataset_root(tmp_path_factory, worker_id) -> Path:
             _collect_tiny(root)
             done.touch()
     return root
-    root = tmp_path_factory.getbasetemp().parent / "tiny_data"
-    with FileLock(f"{root}.lock"):
-        done = root / ".collected"
-        if not done.is_file():
-            shutil.rmtree(root, ignore_errors=True)  # a worker that died half-way leaves a partial folder
-            _collect_tiny(root)
-            done.touch()
-    return root
 
 
 @pytest.fixture(scope="session")
