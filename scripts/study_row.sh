@@ -54,9 +54,13 @@ if [ ! "$run/eval/eval.json" -nt "$run/best_success.pt" ]; then
   $BIN/maeact eval --ckpt "$run/best_success.pt" --episodes 50 --seeds 2 --temporal-ensemble both --workers "$WORKERS" \
     --out "$run/eval"
   t2=$(date +%s)
-  printf 'recipe %s\nseed %s\noverrides %s\ntrain_s %d\neval_s %d\neval_workers %s\ncommand %s %s %s %s\n' \
-    "$recipe" "$seed" "$*" $((t1 - t0)) $((t2 - t1)) "$WORKERS" "$COMMAND" "$recipe" "$seed" "$*" > "$dest/timing.txt"
-  echo "$recipe seed $seed: train $((t1 - t0)) s, eval $((t2 - t1)) s"
+  # the run's own clock (last.pt's wall_s: every launch of a run resumed across sessions); this launch's
+  # clock for checkpoints written before runs kept one
+  train_s=$($BIN/python -c "from maeact.checkpoint import read_checkpoint as r; print(round(r('$run/last.pt')['extra'].get('wall_s') or -1))")
+  clock=run; [ "$train_s" -lt 0 ] && { train_s=$((t1 - t0)); clock="this launch only"; }
+  printf 'recipe %s\nseed %s\noverrides %s\ntrain_s %d\ntrain_clock %s\neval_s %d\neval_workers %s\ncommand %s %s %s %s\n' \
+    "$recipe" "$seed" "$*" "$train_s" "$clock" $((t2 - t1)) "$WORKERS" "$COMMAND" "$recipe" "$seed" "$*" > "$dest/timing.txt"
+  echo "$recipe seed $seed: train $train_s s ($clock), eval $((t2 - t1)) s"
 fi
 cp "$run/eval/eval.json" "$run/eval/table.md" "$run/config.yaml" "$dest/"
 step_of() { $BIN/python -c "from maeact.checkpoint import read_checkpoint as r; print(r('$1')['step'])"; }

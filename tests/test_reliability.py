@@ -71,7 +71,7 @@ def _kill_when(cmd: list[str], ready, *, env: dict, timeout: float = 120.0) -> N
         proc.wait()
 
 
-TIMING = ("samples_per_s.csv", "data_wait_share.csv")
+TIMING = ("samples_per_s.csv", "data_wait_share.csv", "wall_s.csv")
 
 
 def _csv_rows(out: Path) -> dict[str, list[str]]:

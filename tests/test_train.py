@@ -76,6 +76,7 @@ def test_resume_equals_uninterrupted_run(tiny_dataset_root, cache_dir, tmp_path)
     whole = train(tiny(tiny_dataset_root, cache_dir, tmp_path / "whole", "train.steps=6", *common), progress=False)
     split = tmp_path / "split"
     train(tiny(tiny_dataset_root, cache_dir, split, "train.steps=3", *common), progress=False)
+    first_launch_s = read_checkpoint(split / "last.pt")["extra"]["wall_s"]
     train(tiny(tiny_dataset_root, cache_dir, split, "train.steps=6", "resume=true", *common), progress=False)
     a, b = read_checkpoint(whole / "last.pt"), read_checkpoint(split / "last.pt")
     assert a["step"] == b["step"] == 6
@@ -86,6 +87,11 @@ def test_resume_equals_uninterrupted_run(tiny_dataset_root, cache_dir, tmp_path)
         assert all(torch.equal(sa[k], sb[k]) for k in sa)
     assert a["best_val_loss"] == b["best_val_loss"]
     assert scalars(whole, "train/total_loss") == scalars(split, "train/total_loss")
+    # the run's wall time counts both launches: the second goes on from what the first's last.pt recorded
+    wall = scalars(split, "train/wall_s")
+    seconds = [v for _, v in wall]
+    assert [s for s, _ in wall] == list(range(1, 7)) and seconds == sorted(set(seconds))
+    assert seconds[2] < first_launch_s < seconds[3] < read_checkpoint(split / "last.pt")["extra"]["wall_s"]
     # the record reproduces the run, not the launch: a resumed run's config.yaml is the uninterrupted one's
     recorded = (split / "config.yaml").read_text().replace(str(split), str(whole))
     assert recorded == (whole / "config.yaml").read_text()

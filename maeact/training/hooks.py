@@ -24,7 +24,7 @@ import os
 import time
 from collections.abc import Callable, Mapping, Sequence
 from contextlib import AbstractContextManager
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -52,6 +52,15 @@ class RunState:
     last_val_loss: float | None = None
     best_success: float | None = None
     """Highest mean selection-rollout success over tasks so far (``best_success.pt``)."""
+    wall_s_before: float = 0.0
+    """Wall seconds earlier launches spent reaching the restored ``last.pt`` (0 for a new run)."""
+    launched: float = field(default_factory=time.perf_counter)
+
+    @property
+    def wall_s(self) -> float:
+        """Wall seconds of training to this step, over every launch of the run: a run resumed across sessions
+        reports its whole cost (work redone after a kill counts once, from the ``last.pt`` it resumed)."""
+        return self.wall_s_before + time.perf_counter() - self.launched
 
     def due(self, every: int) -> bool:
         """True every ``every`` steps and at the last step."""
@@ -100,7 +109,8 @@ class UpdateEMA(_Hook):
 
 class LogMetrics(_Hook):
     """Every ``every`` steps, log the mean of each scalar loss output since the last log, plus learning rates,
-    samples/s and the share of wall time spent waiting for data. Sums stay on the device between logs."""
+    samples/s, the share of wall time spent waiting for data and the run's wall seconds so far (over every
+    launch: ``RunState.wall_s``). Sums stay on the device between logs."""
 
     stage = "post_optim_complete_log"
 
@@ -145,6 +155,7 @@ class LogMetrics(_Hook):
             metrics[f"train/lr_{group.get('name', 'group')}"] = float(group["lr"])
         metrics["train/samples_per_s"] = self._count * self.samples_per_step / elapsed
         metrics["train/data_wait_share"] = (self.feed.wait_s - self._wait0) / elapsed
+        metrics["train/wall_s"] = self.state.wall_s
         log_scalars(self.loggers, metrics, self.state.step)
         self.last = metrics
         self._reset()

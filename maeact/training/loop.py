@@ -129,6 +129,7 @@ class CheckpointWriter:
             **self.extra,
             "last_val_loss": run.state.last_val_loss,
             "best_success": run.state.best_success,
+            "wall_s": run.state.wall_s,
             "ema_updates": run.ema.updates if run.ema is not None else 0,
         }
         return save_checkpoint(

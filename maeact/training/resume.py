@@ -103,6 +103,7 @@ def restore_run(run, payload: dict, generator: torch.Generator) -> None:
     state.best_val_loss = payload["best_val_loss"]
     state.last_val_loss = extra.get("last_val_loss")
     state.best_success = extra.get("best_success")
+    state.wall_s_before = float(extra.get("wall_s") or 0.0)  # checkpoints before the field: this launch only
     if run.ema is not None:
         if payload.get("ema") is None:
             raise RunFolderError(f"{out / 'last.pt'} was trained without train.ema: resume it with train.ema=null")
