@@ -25,6 +25,8 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 recipe=$1; seed=$2; shift 2
 BIN=.venv/bin
+# ckpt_value <checkpoint> <expression of its payload c>: one field of a checkpoint, printed
+ckpt_value() { $BIN/python -c "from maeact.checkpoint import read_checkpoint as r; c = r('$1'); print($2)"; }
 OUT=${OUT:-results/cpu-study-2}
 RUNS=${RUNS:-runs/cpu-study-2}
 COMMAND=${COMMAND:-bash scripts/study_row.sh}
@@ -56,16 +58,15 @@ if [ ! "$run/eval/eval.json" -nt "$run/best_success.pt" ]; then
   t2=$(date +%s)
   # the run's own clock (last.pt's wall_s: every launch of a run resumed across sessions); this launch's
   # clock for checkpoints written before runs kept one
-  train_s=$($BIN/python -c "from maeact.checkpoint import read_checkpoint as r; print(round(r('$run/last.pt')['extra'].get('wall_s') or -1))")
+  train_s=$(ckpt_value "$run/last.pt" "round(c['extra'].get('wall_s') or -1)")
   clock=run; [ "$train_s" -lt 0 ] && { train_s=$((t1 - t0)); clock="this launch only"; }
   printf 'recipe %s\nseed %s\noverrides %s\ntrain_s %d\ntrain_clock %s\neval_s %d\neval_workers %s\ncommand %s %s %s %s\n' \
     "$recipe" "$seed" "$*" "$train_s" "$clock" $((t2 - t1)) "$WORKERS" "$COMMAND" "$recipe" "$seed" "$*" > "$dest/timing.txt"
   echo "$recipe seed $seed: train $train_s s ($clock), eval $((t2 - t1)) s"
 fi
 cp "$run/eval/eval.json" "$run/eval/table.md" "$run/config.yaml" "$dest/"
-step_of() { $BIN/python -c "from maeact.checkpoint import read_checkpoint as r; print(r('$1')['step'])"; }
 if [ -n "${ALSO_LAST:-}" ] && [ ! "$run/eval_last/eval.json" -nt "$run/last.pt" ] \
-  && [ "$(step_of "$run/last.pt")" != "$(step_of "$run/best_success.pt")" ]; then
+  && [ "$(ckpt_value "$run/last.pt" "c['step']")" != "$(ckpt_value "$run/best_success.pt" "c['step']")" ]; then
   t2=$(date +%s)
   $BIN/maeact eval --ckpt "$run/last.pt" --episodes 50 --seeds 2 --temporal-ensemble on --workers "$WORKERS" \
     --out "$run/eval_last"
