@@ -14,11 +14,13 @@
 # FORCE=1 reruns it); an interrupted row continues training from last.pt and evaluation from its episode journal.
 # Done 2026-12-17: the unified twin of the stable-training ablation (seeds 0, 1: 0.53, 0.01), the MAE-ACT
 # presence screen (seeds 0, 1, 2: 0.69, 0.40, 0.18) and D 128 seeds 1-2 (the goal's 3 seeds); since then the
-# twin's third seed and the MAE-ACT PCGrad screen. Next: presence flags at 12000 steps, seeds 0 and 1 side by
-# side (~1.4 s a step each on one core of a 2-core EPYC, ~4.7 h of training a seed; the D 256 rows in fp32 as
-# the rows they are compared with: bf16 would be 1.6x faster a step on a CPU with AMX/AVX512-BF16 and learns the
-# same, results/fastpath-state, but an AVX2-only CPU emulates it, ~5x slower); then the image variant's episodes
-# and its four rows (seed 0, ~4 h a row), one per core; then presence flags' third seed.
+# twin's third seed and the MAE-ACT PCGrad screen; 2026-12-24 presence flags at 12000 steps, seeds 0 and 1 side by
+# side (~1.3-2 s a step each on one core of a 2-core AVX2 EPYC, four launches over four sessions; the D 256 rows
+# in fp32 as the rows they are compared with: bf16 would be 1.6x faster a step on a CPU with AMX/AVX512-BF16 and
+# learns the same, results/fastpath-state, but an AVX2-only CPU emulates it, ~5x slower). Next: their
+# evaluations (~80 min for best_success.pt, ~40 min for last.pt, per seed, there; resumable), then the image
+# variant's four rows (seed 0; an estimated ~7 h a separate and ~14 h a unified row there), one queue per core;
+# then presence flags' third seed.
 # Every row also evaluates last.pt when the selection picked an earlier step (ALSO_LAST=1).
 set -euo pipefail
 cd "$(dirname "$0")/.."
