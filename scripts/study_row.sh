@@ -56,10 +56,13 @@ if [ ! "$run/eval/eval.json" -nt "$run/best_success.pt" ]; then
   $BIN/maeact eval --ckpt "$run/best_success.pt" --episodes 50 --seeds 2 --temporal-ensemble both --workers "$WORKERS" \
     --out "$run/eval"
   t2=$(date +%s)
-  # the run's own clock (last.pt's wall_s: every launch of a run resumed across sessions); this launch's
-  # clock for checkpoints written before runs kept one
+  # the run's own clock (last.pt's wall_s: every launch of a run resumed across sessions), from the step it
+  # started at (0, or where a run resumed a checkpoint written before runs kept one); this launch's clock for
+  # checkpoints written before then
   train_s=$(ckpt_value "$run/last.pt" "round(c['extra'].get('wall_s') or -1)")
-  clock=run; [ "$train_s" -lt 0 ] && { train_s=$((t1 - t0)); clock="this launch only"; }
+  from_step=$(ckpt_value "$run/last.pt" "c['extra'].get('wall_s_from_step', 0)")
+  clock=run; [ "$from_step" -gt 0 ] && clock="run from step $from_step (earlier launches kept no clock)"
+  [ "$train_s" -lt 0 ] && { train_s=$((t1 - t0)); clock="this launch only"; }
   printf 'recipe %s\nseed %s\noverrides %s\ntrain_s %d\ntrain_clock %s\neval_s %d\neval_workers %s\ncommand %s %s %s %s\n' \
     "$recipe" "$seed" "$*" "$train_s" "$clock" $((t2 - t1)) "$WORKERS" "$COMMAND" "$recipe" "$seed" "$*" > "$dest/timing.txt"
   echo "$recipe seed $seed: train $train_s s ($clock), eval $((t2 - t1)) s"

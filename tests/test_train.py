@@ -91,11 +91,26 @@ def test_resume_equals_uninterrupted_run(tiny_dataset_root, cache_dir, tmp_path)
     wall = scalars(split, "train/wall_s")
     seconds = [v for _, v in wall]
     assert [s for s, _ in wall] == list(range(1, 7)) and seconds == sorted(set(seconds))
-    assert seconds[2] < first_launch_s < seconds[3] < read_checkpoint(split / "last.pt")["extra"]["wall_s"]
+    assert seconds[2] < first_launch_s < seconds[3] < b["extra"]["wall_s"]
+    assert b["extra"]["wall_s_from_step"] == 0  # the clock covers the whole run
     # the record reproduces the run, not the launch: a resumed run's config.yaml is the uninterrupted one's
     recorded = (split / "config.yaml").read_text().replace(str(split), str(whole))
     assert recorded == (whole / "config.yaml").read_text()
     assert load_recipe(split / "config.yaml").resume is False
+
+
+def test_resumed_legacy_checkpoint_says_where_its_clock_starts(tiny_dataset_root, cache_dir, tmp_path):
+    """A last.pt written before runs kept a clock: the resumed run's wall_s covers only the new launches, and
+    its checkpoints say from which step (study_row.sh writes it into timing.txt), not a whole-run figure."""
+    out, common = tmp_path / "run", ("train.val_every=2", "train.ckpt_every=2")
+    train(tiny(tiny_dataset_root, cache_dir, out, "train.steps=3", *common), progress=False)
+    legacy = torch.load(out / "last.pt", weights_only=True)
+    del legacy["extra"]["wall_s"], legacy["extra"]["wall_s_from_step"]
+    torch.save(legacy, out / "last.pt")
+    train(tiny(tiny_dataset_root, cache_dir, out, "train.steps=6", "resume=true", *common), progress=False)
+    extra = read_checkpoint(out / "last.pt")["extra"]
+    assert extra["wall_s_from_step"] == 3 and extra["wall_s"] > 0
+    assert [s for s, _ in scalars(out, "train/wall_s")] == list(range(1, 7))
 
 
 @pytest.fixture

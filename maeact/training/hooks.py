@@ -54,6 +54,9 @@ class RunState:
     """Highest mean selection-rollout success over tasks so far (``best_success.pt``)."""
     wall_s_before: float = 0.0
     """Wall seconds earlier launches spent reaching the restored ``last.pt`` (0 for a new run)."""
+    clock_from_step: int = 0
+    """The step :attr:`wall_s` counts from: 0, or the step of a resumed ``last.pt`` written before runs kept a
+    clock (its earlier launches are not in ``wall_s``, and saying so keeps the figure honest)."""
     launched: float = field(default_factory=time.perf_counter)
 
     @property

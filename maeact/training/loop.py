@@ -130,6 +130,7 @@ class CheckpointWriter:
             "last_val_loss": run.state.last_val_loss,
             "best_success": run.state.best_success,
             "wall_s": run.state.wall_s,
+            "wall_s_from_step": run.state.clock_from_step,
             "ema_updates": run.ema.updates if run.ema is not None else 0,
         }
         return save_checkpoint(

@@ -103,7 +103,10 @@ def restore_run(run, payload: dict, generator: torch.Generator) -> None:
     state.best_val_loss = payload["best_val_loss"]
     state.last_val_loss = extra.get("last_val_loss")
     state.best_success = extra.get("best_success")
-    state.wall_s_before = float(extra.get("wall_s") or 0.0)  # checkpoints before the field: this launch only
+    if "wall_s" in extra:
+        state.wall_s_before, state.clock_from_step = float(extra["wall_s"]), int(extra.get("wall_s_from_step", 0))
+    else:  # a checkpoint written before runs kept a clock: it counts from here
+        state.wall_s_before, state.clock_from_step = 0.0, state.step
     if run.ema is not None:
         if payload.get("ema") is None:
             raise RunFolderError(f"{out / 'last.pt'} was trained without train.ema: resume it with train.ema=null")
