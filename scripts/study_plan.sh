@@ -73,6 +73,7 @@ figures() {  # the verdict's comparisons: each pair b - a with a bootstrap inter
     --compare act_unified_d256 act_unified_d256_unstable --compare mae_act_ukh_d256 mae_act_ukh_d256_presence \
     --compare act_separate_d256 mae_act_ukh_d256_presence \
     --compare mae_act_ukh_d256_long mae_act_ukh_d256_presence_long \
+    --compare mae_act_ukh_d256_long@last mae_act_ukh_d256_presence_long@last \
     --compare act_separate_d256_long mae_act_ukh_d256_presence_long \
     --compare act_separate_images act_unified_images --compare act_separate_images mae_act_ukh_images \
     --compare act_unified_images mae_act_ukh_images
