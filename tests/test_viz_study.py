@@ -87,6 +87,20 @@ def test_six_task_study_merges_one_run_per_task_and_draws_a_panel_per_task(tmp_p
     assert "| Cube to Bin | 0.38 | 0.00 | 0.00 | 0.00 | 0.00 | **0.62** |" in text  # row i: (i + 1) % 6 confused
 
 
+def test_curves_put_each_schedule_length_on_its_own_line_of_panels(tmp_path):
+    """Rows trained 1000 and 2000 steps (selection curves ending there) get separate lines of task panels."""
+    both = ("insertion", "transfer_cube")
+    _run(tmp_path, "act_unified_d256", 0, dict.fromkeys(both, 0.5), {t: [0.1, 0.5] for t in both})
+    _run(tmp_path, "act_unified_d256_long", 0, dict.fromkeys(both, 0.5), {t: [0.1, 0.3, 0.4, 0.5] for t in both})
+    _run(tmp_path, "act_separate_insertion_d256_long", 0, {"insertion": 0.6}, {"insertion": [0.2, 0.4, 0.5, 0.6]})
+    rows = study.load_study(tmp_path)
+    assert study.schedule_groups(rows) == {1000: ["act_unified_d256"],
+                                           2000: ["act_separate_d256_long", "act_unified_d256_long"]}  # fmt: skip
+    study.main([str(tmp_path), "--out", str(tmp_path / "fig")])
+    curves = matplotlib.image.imread(tmp_path / "fig" / "curves.png")
+    assert curves.shape[:2] == (2 * 4 * 120, 2 * 6 * 120)  # two lines (schedules) of two task panels, 120 dpi
+
+
 def test_last_checkpoint_evaluations_are_their_own_rows(tmp_path):
     """seed<k>/last/eval.json (ALSO_LAST=1) is the row <row>@last: its own cells, no curves, w/ TE only."""
     _run(tmp_path, "act_unified_d256_long", 0, {"insertion": 0.3, "transfer_cube": 0.9},

@@ -8,7 +8,8 @@ row, as in the paper. Tasks come from the reports (any number, in the task regis
 
 Outputs (into ``--out``): ``study.md`` (success and reward-stage shares per task and mode, mean ± std over
 training seeds, with each seed's value and episode count), ``curves.png`` (selection-rollout success vs step,
-mean over seeds with a min-max band, separate vs unified side by side per task) and ``success.png`` (bars with
+mean over seeds with a min-max band, separate vs unified side by side per task, one line of panels per
+schedule length) and ``success.png`` (bars with
 the std over training seeds as error bars); study.md also tabulates how much each selection curve swings
 between points, against an independent-sampling floor. ``--compare A B`` adds the difference of two rows per task
 and mode with a bootstrap interval over training seeds and episodes; with ``--pending`` a pair naming a row that has
@@ -29,6 +30,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from matplotlib import colormaps
 from matplotlib.figure import Figure
 
 from maeact.envs.tasks import TASKS
@@ -408,25 +410,54 @@ def _task_axes(tasks: list[str]) -> tuple[Figure, list]:
     return fig, axes[: len(tasks)]
 
 
+def schedule_groups(rows: dict[str, Row]) -> dict[int, list[str]]:
+    """Row names by the last step of their selection curves, shortest schedule first: a 3000-step row and a
+    12000-step row get separate lines of panels, so neither schedule's curves hide the other's."""
+    groups: dict[int, list[str]] = {}
+    for name, row in rows.items():
+        ends = [r.curves[t][-1][0] for runs in row.runs.values() for r in runs for t in r.curves if r.curves[t]]
+        if ends:  # an @last row has no curves
+            groups.setdefault(max(ends), []).append(name)
+    return dict(sorted(groups.items()))
+
+
 def curves_figure(rows: dict[str, Row], tasks: list[str]) -> Figure:
-    fig, axes = _task_axes(tasks)
-    colors = {name: f"C{i}" for i, name in enumerate(rows)}  # one colour per row in every panel
-    for ax, task in zip(axes, tasks, strict=True):
-        for name, row in rows.items():
-            runs = [r for r in row.runs.get(task, []) if r.curves.get(task)]
-            if not runs:
-                continue
-            steps = sorted(set.intersection(*[{s for s, _ in r.curves[task]} for r in runs]))
-            table = [[dict(r.curves[task])[s] for r in runs] for s in steps]
-            mean = [statistics.fmean(v) for v in table]
-            line = ax.plot(steps, mean, marker="o", color=colors[name], label=f"{name} ({_seeds(len(runs))})")[0]
-            ax.fill_between(steps, [min(v) for v in table], [max(v) for v in table], color=line.get_color(), alpha=0.15)
-        ax.set_title(f"{task_label(task)}: selection rollouts (TE)")
-        ax.set_xlabel("training step")
-        ax.set_ylabel("success rate (mean over seeds, band = min-max)")
-        ax.set_ylim(-0.02, 1.02)
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=8)
+    """Selection-rollout success vs step: one line of task panels per schedule length, the legend beside the
+    line's last panel (every row of a line its own colour, the same in each panel)."""
+    groups = schedule_groups(rows) or {0: []}
+    cols = min(len(tasks), PANELS_PER_LINE)
+    lines = math.ceil(len(tasks) / cols)
+    fig = Figure(figsize=(6 * cols, 4 * lines * len(groups)), layout="constrained")
+    palette = colormaps["tab20"].colors
+    for sub, (end, names) in zip(fig.subfigures(len(groups), 1, squeeze=False).flat, groups.items(), strict=True):
+        axes = list(sub.subplots(lines, cols, squeeze=False).flat)
+        for ax in axes[len(tasks) :]:
+            ax.set_visible(False)
+        colors = {name: palette[i % len(palette)] for i, name in enumerate(names)}
+        for ax, task in zip(axes, tasks, strict=False):
+            for name in names:
+                runs = [r for r in rows[name].runs.get(task, []) if r.curves.get(task)]
+                if not runs:
+                    continue
+                steps = sorted(set.intersection(*[{s for s, _ in r.curves[task]} for r in runs]))
+                table = [[dict(r.curves[task])[s] for r in runs] for s in steps]
+                mean = [statistics.fmean(v) for v in table]
+                ax.plot(steps, mean, marker="o", markersize=3, color=colors[name],
+                        label=f"{name} ({_seeds(len(runs))})")  # fmt: skip
+                ax.fill_between(steps, [min(v) for v in table], [max(v) for v in table], color=colors[name],
+                                alpha=0.12)  # fmt: skip
+            schedule = f", rows trained {end} steps" if len(groups) > 1 else ""
+            ax.set_title(f"{task_label(task)}: selection rollouts (TE){schedule}", fontsize=10)
+            ax.set_xlabel("training step")
+            ax.set_ylabel("success (mean over seeds, band min-max)")
+            ax.set_ylim(-0.02, 1.02)
+            ax.grid(alpha=0.3)
+        handles = {}  # every row of the line, also one drawn in some panels only (a per-task separate row)
+        for ax in axes[: len(tasks)]:
+            handles.update((label, h) for h, label in zip(*ax.get_legend_handles_labels(), strict=True))
+        if handles:
+            axes[cols - 1].legend(handles.values(), handles.keys(), fontsize=7, loc="upper left",
+                                  bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0)  # fmt: skip
     return fig
 
 
