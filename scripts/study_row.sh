@@ -59,8 +59,8 @@ if [ ! "$run/eval/eval.json" -nt "$run/best_success.pt" ]; then
   # the run's own clock (last.pt's wall_s: every launch of a run resumed across sessions), from the step it
   # started at (0, or where a run resumed a checkpoint written before runs kept one); this launch's clock for
   # checkpoints written before then
-  train_s=$(ckpt_value "$run/last.pt" "round(c['extra'].get('wall_s') or -1)")
-  from_step=$(ckpt_value "$run/last.pt" "c['extra'].get('wall_s_from_step', 0)")
+  read -r train_s from_step <<< "$(ckpt_value "$run/last.pt" \
+    "round(c['extra'].get('wall_s') or -1), c['extra'].get('wall_s_from_step', 0)")"  # one read of last.pt
   clock=run; [ "$from_step" -gt 0 ] && clock="run from step $from_step (earlier launches kept no clock)"
   [ "$train_s" -lt 0 ] && { train_s=$((t1 - t0)); clock="this launch only"; }
   printf 'recipe %s\nseed %s\noverrides %s\ntrain_s %d\ntrain_clock %s\neval_s %d\neval_workers %s\ncommand %s %s %s %s\n' \

@@ -399,15 +399,26 @@ def tradeoff_table(rows: dict[str, Row], tasks: list[str]) -> str:
     return "\n".join(lines) if len(lines) > 2 else ""
 
 
-def _task_axes(tasks: list[str]) -> tuple[Figure, list]:
-    """One 6x4-inch panel per task, ``PANELS_PER_LINE`` to a line (unused panels of the last line hidden)."""
+def _panel_grid(tasks: list[str]) -> tuple[int, int]:
+    """(lines, columns) of the task panels: ``PANELS_PER_LINE`` to a line."""
     cols = min(len(tasks), PANELS_PER_LINE)
-    lines = math.ceil(len(tasks) / cols)
-    fig = Figure(figsize=(6 * cols, 4 * lines), layout="constrained")
-    axes = list(fig.subplots(lines, cols, squeeze=False).flat)
+    return math.ceil(len(tasks) / cols), cols
+
+
+def _task_panels(parent, tasks: list[str]) -> list:
+    """One panel per task in ``parent`` (a figure or subfigure), the last line's unused panels hidden."""
+    lines, cols = _panel_grid(tasks)
+    axes = list(parent.subplots(lines, cols, squeeze=False).flat)
     for ax in axes[len(tasks) :]:
         ax.set_visible(False)
-    return fig, axes[: len(tasks)]
+    return axes[: len(tasks)]
+
+
+def _task_axes(tasks: list[str]) -> tuple[Figure, list]:
+    """One 6x4-inch panel per task (:func:`_task_panels`)."""
+    lines, cols = _panel_grid(tasks)
+    fig = Figure(figsize=(6 * cols, 4 * lines), layout="constrained")
+    return fig, _task_panels(fig, tasks)
 
 
 def schedule_groups(rows: dict[str, Row]) -> dict[int, list[str]]:
@@ -425,16 +436,13 @@ def curves_figure(rows: dict[str, Row], tasks: list[str]) -> Figure:
     """Selection-rollout success vs step: one line of task panels per schedule length, the legend beside the
     line's last panel (every row of a line its own colour, the same in each panel)."""
     groups = schedule_groups(rows) or {0: []}
-    cols = min(len(tasks), PANELS_PER_LINE)
-    lines = math.ceil(len(tasks) / cols)
+    lines, cols = _panel_grid(tasks)
     fig = Figure(figsize=(6 * cols, 4 * lines * len(groups)), layout="constrained")
     palette = colormaps["tab20"].colors
     for sub, (end, names) in zip(fig.subfigures(len(groups), 1, squeeze=False).flat, groups.items(), strict=True):
-        axes = list(sub.subplots(lines, cols, squeeze=False).flat)
-        for ax in axes[len(tasks) :]:
-            ax.set_visible(False)
+        axes = _task_panels(sub, tasks)
         colors = {name: palette[i % len(palette)] for i, name in enumerate(names)}
-        for ax, task in zip(axes, tasks, strict=False):
+        for ax, task in zip(axes, tasks, strict=True):
             for name in names:
                 runs = [r for r in rows[name].runs.get(task, []) if r.curves.get(task)]
                 if not runs:
@@ -453,7 +461,7 @@ def curves_figure(rows: dict[str, Row], tasks: list[str]) -> Figure:
             ax.set_ylim(-0.02, 1.02)
             ax.grid(alpha=0.3)
         handles = {}  # every row of the line, also one drawn in some panels only (a per-task separate row)
-        for ax in axes[: len(tasks)]:
+        for ax in axes:
             handles.update((label, h) for h, label in zip(*ax.get_legend_handles_labels(), strict=True))
         if handles:
             axes[cols - 1].legend(handles.values(), handles.keys(), fontsize=7, loc="upper left",
