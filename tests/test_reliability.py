@@ -27,6 +27,7 @@ from maeact.checkpoint import read_checkpoint, save_checkpoint
 from maeact.config import load_recipe
 from maeact.data.dataset import TaskDatasets
 from maeact.evaluation import evaluate
+from maeact.evaluation.progress import journal_progress
 from maeact.modules import build_policy
 
 from .conftest import TINY_MAE_ACT
@@ -180,6 +181,10 @@ def test_evaluation_killed_half_way_resumes_to_the_same_report(tiny_dataset_root
     _kill_when([*MAEACT, *args, "--out", str(split)], lambda: journalled() >= 3, env=_env())
     kept = journalled()
     assert not (split / "eval.json").exists() and kept >= 3
+    progress = journal_progress(split)  # what `maeact status` shows of the killed evaluation
+    total = len(a["episodes"])
+    assert (progress.done, progress.total) == (kept, total) and progress.s_per_episode > 0
+    assert progress.eta_s == pytest.approx((total - kept) * progress.s_per_episode)
     lines = journal.read_text().splitlines()
     with open(journal, "a") as f:
         f.write('{"job": "torn by the kill')  # what a kill inside a write leaves: dropped, that episode reruns

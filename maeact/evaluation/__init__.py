@@ -1,27 +1,56 @@
 """Evaluation: rollouts (jobs, the worker, results), reports (summaries, eval.json, shards, the paper's table)
-and the protocol driver (`maeact eval`)."""
+and the protocol driver (`maeact eval`).
 
-from maeact.evaluation.driver import evaluate, record_episode
-from maeact.evaluation.report import (
-    checkpoint_hash,
-    confusion,
-    confusion_table,
-    merge_reports,
-    report_markdown,
-    results_table,
-    summarize,
-)
-from maeact.evaluation.rollout import (
-    EVAL_SEED_BASE,
-    SEED_STRIDE,
-    SELECTION_SEED_BASE,
-    EpisodeJob,
-    EpisodeResult,
-    RolloutWorker,
-    eval_seeds,
-    run_episode,
-)
+The names are imported on first use (PEP 562): `maeact status` reads a running evaluation's progress through
+``maeact.evaluation.progress`` alone, without loading torch and MuJoCo (~1 s, not ~9)."""
 
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+from maeact.lazy import lazy_exports
+
+if TYPE_CHECKING:
+    from maeact.evaluation.driver import evaluate, record_episode
+    from maeact.evaluation.report import (
+        checkpoint_hash,
+        confusion,
+        confusion_table,
+        merge_reports,
+        report_markdown,
+        results_table,
+        summarize,
+    )
+    from maeact.evaluation.rollout import (
+        EVAL_SEED_BASE,
+        SEED_STRIDE,
+        SELECTION_SEED_BASE,
+        EpisodeJob,
+        EpisodeResult,
+        RolloutWorker,
+        eval_seeds,
+        run_episode,
+    )
+
+_WHERE = {
+    "EVAL_SEED_BASE": "rollout",
+    "EpisodeJob": "rollout",
+    "EpisodeResult": "rollout",
+    "RolloutWorker": "rollout",
+    "SEED_STRIDE": "rollout",
+    "SELECTION_SEED_BASE": "rollout",
+    "checkpoint_hash": "report",
+    "confusion": "report",
+    "confusion_table": "report",
+    "eval_seeds": "rollout",
+    "evaluate": "driver",
+    "merge_reports": "report",
+    "record_episode": "driver",
+    "report_markdown": "report",
+    "results_table": "report",
+    "run_episode": "rollout",
+    "summarize": "report",
+}
 __all__ = [
     "EVAL_SEED_BASE",
     "SEED_STRIDE",
@@ -41,3 +70,5 @@ __all__ = [
     "run_episode",
     "summarize",
 ]
+
+__getattr__, __dir__ = lazy_exports(__name__, _WHERE)

@@ -137,7 +137,7 @@ def evaluate(
     done = journal.load() if resume else {}
     keys = [job_key(job) for job in jobs]
     kept = {k: done[k] for k, job in zip(keys, jobs, strict=True) if k in done and not job.record}
-    journal.open(kept)
+    journal.open(kept, total=len(jobs))
     try:
         fresh = iter(_run([j for k, j in zip(keys, jobs, strict=True) if k not in kept], workers, progress,
                           journal=journal, resumed=len(kept)))  # fmt: skip

@@ -10,20 +10,23 @@ Trust rules: the first line names the checkpoint's sha256, and a journal of anot
 replaced); an episode is reused only for a job equal in every field (task, seed, episode, mode, render size,
 shadows, episode length, precision); a line torn by a kill is dropped. Recorded episodes always rerun (their
 frames are not journalled).
+
+The header also counts the evaluation's episodes and each line carries the time it finished, so `maeact status`
+can say how far a running evaluation is and when it will end (`maeact.evaluation.progress`).
 """
 
 from __future__ import annotations
 
 import json
 import os
+import time
 from dataclasses import asdict
 from pathlib import Path
 
 from maeact.data.atomic import write_atomic
+from maeact.evaluation.progress import JOURNAL_NAME
 from maeact.evaluation.report import episode_record
 from maeact.evaluation.rollout import EpisodeJob, EpisodeResult
-
-JOURNAL_NAME = "episodes.journal.jsonl"
 
 
 def job_key(job: EpisodeJob) -> str:
@@ -59,16 +62,17 @@ class EpisodeJournal:
                 continue  # the line a kill tore in half: that episode runs again
         return done
 
-    def open(self, kept: dict[str, EpisodeResult]) -> None:
-        """Start writing: the header and the episodes kept from an earlier run (drops what was not kept)."""
-        header = json.dumps({"checkpoint_sha256": self.checkpoint_sha256}) + "\n"
-        text = header + "".join(_line(key, result) for key, result in kept.items())
+    def open(self, kept: dict[str, EpisodeResult], total: int | None = None) -> None:
+        """Start writing: the header (with the evaluation's ``total`` episodes, where known) and the episodes kept
+        from an earlier run (drops what was not kept; they keep no finishing time, they were not run now)."""
+        header = {"checkpoint_sha256": self.checkpoint_sha256} | ({"episodes": total} if total is not None else {})
+        text = json.dumps(header) + "\n" + "".join(_line(key, result, None) for key, result in kept.items())
         write_atomic(self.path, lambda p: p.write_text(text))
         self._file = open(self.path, "a")  # noqa: SIM115 - held open across episodes, closed by close()
 
     def append(self, key: str, result: EpisodeResult) -> None:
         assert self._file is not None, "open() the journal first"
-        self._file.write(_line(key, result))
+        self._file.write(_line(key, result, time.time()))
         self._file.flush()
         os.fsync(self._file.fileno())
 
@@ -80,5 +84,6 @@ class EpisodeJournal:
             self.path.unlink(missing_ok=True)
 
 
-def _line(key: str, result: EpisodeResult) -> str:
-    return json.dumps({"job": key, "result": episode_record(result)}) + "\n"
+def _line(key: str, result: EpisodeResult, finished: float | None) -> str:
+    entry = {"job": key, "result": episode_record(result)} | ({"time": finished} if finished is not None else {})
+    return json.dumps(entry) + "\n"

@@ -1,0 +1,30 @@
+"""`maeact status`: where the runs under a folder stand (training, selection rollouts, evaluations)."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+
+def add_status(sub) -> None:
+    p = sub.add_parser(
+        "status",
+        help="how far the runs under a folder are: training, selection rollouts, evaluations, time left",
+        description="Read the runs' own files (no checkpoint is loaded): instant beside a running training.",
+    )
+    p.add_argument("roots", nargs="*", type=Path, default=[Path("runs")], help="run folders or folders of runs "
+                   "(default: runs)")  # fmt: skip
+    p.add_argument("--active", action="store_true", help="only runs whose files changed in the last 15 minutes")
+    p.set_defaults(func=_run_status)
+
+
+def _run_status(args: argparse.Namespace) -> None:
+    from maeact.status import find_runs, format_status, run_status
+
+    for root in args.roots:
+        folders = find_runs(root)
+        statuses = [s for s in map(run_status, folders) if s.active() or not args.active]
+        if not statuses:
+            print(f"{root}: no {'active ' if args.active else ''}runs (a run folder holds config.yaml and last.pt)")
+        for status in statuses:
+            print(format_status(status, root))

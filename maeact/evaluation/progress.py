@@ -1,0 +1,52 @@
+"""How far a running evaluation is, read from its episode journal (`maeact.evaluation.journal`) with the standard
+library alone: `maeact status` reads it beside a running training without loading torch."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+JOURNAL_NAME = "episodes.journal.jsonl"
+
+
+@dataclass(frozen=True)
+class JournalProgress:
+    """How far an evaluation is, read from its journal alone (no checkpoint needed)."""
+
+    done: int
+    total: int | None
+    """The evaluation's episodes (None in a journal written before headers counted them)."""
+    s_per_episode: float | None
+    """Mean wall time between the episodes this launch finished (None before its second episode)."""
+    last_finished: float | None
+    """Unix time of the latest finished episode."""
+
+    @property
+    def eta_s(self) -> float | None:
+        if self.total is None or self.s_per_episode is None:
+            return None
+        return max(self.total - self.done, 0) * self.s_per_episode
+
+
+def journal_progress(folder: str | Path) -> JournalProgress | None:
+    """The progress of the evaluation journalled in ``folder`` (None without a journal there)."""
+    path = Path(folder) / JOURNAL_NAME
+    if not path.is_file():
+        return None
+    lines = path.read_text().splitlines()
+    try:
+        header = json.loads(lines[0]) if lines else {}
+    except json.JSONDecodeError:
+        header = {}
+    done, times = 0, []
+    for line in lines[1:]:
+        try:
+            entry = json.loads(line)
+        except json.JSONDecodeError:
+            continue  # torn by a kill
+        done += 1
+        if "time" in entry:
+            times.append(float(entry["time"]))
+    rate = (times[-1] - times[0]) / (len(times) - 1) if len(times) > 1 else None
+    return JournalProgress(done, header.get("episodes"), rate, times[-1] if times else None)

@@ -1,0 +1,211 @@
+"""Where a study's runs stand, read from their folders alone: `maeact status`.
+
+A study row trains for hours and evaluates for hours more, across sessions; this reads what the runs already write
+(``config.yaml``, the metrics CSVs, the evaluations' ``eval.json`` or episode journal) and says, per run, how far
+training is and how fast it goes this launch, the selection rollouts' curve, and each evaluation's result or
+progress. It loads no checkpoint (an image row's is ~250 MB), so it is instant on a machine busy training.
+"""
+
+from __future__ import annotations
+
+import csv
+import itertools
+import json
+import statistics
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from omegaconf import OmegaConf
+
+from maeact.evaluation.progress import JOURNAL_NAME, JournalProgress, journal_progress
+
+ACTIVE_S = 15 * 60
+"""A run whose files changed this recently counts as active (an image row's selection rollouts write nothing to
+the training curves for ~7 minutes)."""
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """One evaluation folder of a run: its finished report or, while it runs, its journal's progress."""
+
+    folder: str
+    report: dict | None = None
+    progress: JournalProgress | None = None
+
+
+@dataclass(frozen=True)
+class RunStatus:
+    folder: Path
+    name: str
+    seed: int | None
+    steps: int
+    """The recipe's training steps."""
+    step: int | None
+    """The latest logged training step (None before the first log)."""
+    s_per_step: float | None
+    """Wall time per training step now: the median over the latest logs (rollouts and restarts fall outside)."""
+    best_val: float | None
+    eval_every: int = 0
+    selection_s: float | None = None
+    """Wall time of one selection rollout: what the logs that span one took beyond their steps' time."""
+    selection: list[tuple[int, float]] = field(default_factory=list)
+    """(step, mean selection success over tasks) of each selection rollout."""
+    selection_episodes: int | None = None
+    evaluations: list[Evaluation] = field(default_factory=list)
+    updated: float = 0.0
+    """Unix time of the newest file training or evaluation wrote."""
+
+    @property
+    def trained(self) -> bool:
+        return self.step is not None and self.step >= self.steps
+
+    @property
+    def train_left_s(self) -> float | None:
+        """Training time left: the remaining steps, and the remaining selection rollouts where measured."""
+        if self.step is None or self.s_per_step is None or self.trained:
+            return None
+        rollouts = self.steps // self.eval_every - self.step // self.eval_every if self.eval_every > 0 else 0
+        return (self.steps - self.step) * self.s_per_step + rollouts * (self.selection_s or 0.0)
+
+    def active(self, now: float | None = None) -> bool:
+        return (now if now is not None else time.time()) - self.updated < ACTIVE_S
+
+
+def find_runs(root: str | Path) -> list[Path]:
+    """Run folders under ``root`` (``root`` itself included): a ``config.yaml`` beside ``last.pt`` or the
+    metrics a training writes. A study's result copies (no checkpoint, CSVs flattened) are not runs."""
+    root = Path(root)
+    if not root.exists():
+        raise FileNotFoundError(f"{root} does not exist; give the folder `maeact train` wrote runs to (out=...)")
+    folders = [p.parent for p in [root / "config.yaml", *root.rglob("*/config.yaml")] if p.is_file()]
+    return sorted(f for f in set(folders) if (f / "last.pt").is_file() or (f / "metrics" / "scalars").is_dir())
+
+
+def run_status(folder: str | Path) -> RunStatus:
+    """What ``folder``'s files say about its run (see the module docstring)."""
+    folder = Path(folder)
+    try:
+        config = OmegaConf.load(folder / "config.yaml")
+    except Exception as e:  # omegaconf/yaml raise many kinds; the file is what matters
+        raise ValueError(f"{folder / 'config.yaml'} is not a readable recipe ({e}); is {folder} a run folder?") from e
+    scalars = folder / "metrics" / "scalars"
+    losses = _rows(scalars / "train" / "total_loss.csv")  # every run logs it (older ones kept no clock)
+    clock = _rows(scalars / "train" / "wall_s.csv")
+    step = int(losses[-1][0]) if losses else None
+    selection = [(int(s), v) for s, v in _rows(scalars / "eval" / "success_mean.csv")]
+    rate, rollout = step_times(clock, [s for s, _ in selection])
+    val = [v for _, v in _rows(scalars / "val" / "total_loss.csv")]
+    counts = sorted((scalars / "eval").glob("episodes_*.csv"))  # selection episodes per task, per rollout
+    episodes = [v for _, v in _rows(counts[0])] if counts else []
+    evaluations = [e for e in map(_evaluation, sorted(folder.glob("eval*"))) if e is not None]
+    written = [p for p in (folder / "last.pt", *scalars.rglob("*.csv"), *folder.glob(f"eval*/{JOURNAL_NAME}"),
+                           *folder.glob("eval*/eval.json")) if p.is_file()]  # fmt: skip
+    return RunStatus(
+        folder=folder,
+        name=str(config.get("name", folder.name)),
+        seed=OmegaConf.select(config, "train.seed"),
+        steps=int(OmegaConf.select(config, "train.steps", default=0)),
+        step=step,
+        s_per_step=rate,
+        eval_every=int(OmegaConf.select(config, "train.eval_every", default=0) or 0),
+        selection_s=rollout,
+        best_val=min(val) if val else None,
+        selection=selection,
+        selection_episodes=int(episodes[-1]) if episodes else None,
+        evaluations=evaluations,
+        updated=max((p.stat().st_mtime for p in written), default=0.0),
+    )
+
+
+def _rows(path: Path) -> list[tuple[float, float]]:
+    """(step, value) rows of a metrics CSV (none when it does not exist yet)."""
+    if not path.is_file():
+        return []
+    with open(path) as f:
+        return [(float(r[0]), float(r[1])) for r in csv.reader(f) if len(r) == 2]
+
+
+def step_times(clock: list[tuple[float, float]], rollout_steps: list[int], window: int = 20) -> tuple:
+    """``(s_per_step, s_per_rollout)`` from a run's (step, wall_s) log rows and the steps its selection rollouts
+    ran at: the median time a step took over the latest ``window`` logs (a log that spans a rollout, a
+    validation or a relaunch is an outlier the median ignores), and the mean time the logs that span a rollout
+    took beyond their steps (None where unmeasured)."""
+    spans = [(s0, s1, (w1 - w0) / (s1 - s0)) for (s0, w0), (s1, w1) in itertools.pairwise(clock) if s1 > s0]
+    if not spans:
+        return None, None
+    rate = statistics.median(r for *_, r in spans[-window:])
+    # a rollout runs after its step's log (the trainer's hook order), so the next log's span holds it
+    extra = [(r - rate) * (s1 - s0) for s0, s1, r in spans if any(s0 <= s < s1 for s in rollout_steps)]
+    return rate, (max(statistics.fmean(extra), 0.0) if extra else None)
+
+
+def _evaluation(folder: Path) -> Evaluation | None:
+    if not folder.is_dir():
+        return None
+    if (folder / "eval.json").is_file():
+        try:
+            return Evaluation(folder.name, report=json.loads((folder / "eval.json").read_text()))
+        except json.JSONDecodeError:
+            return None
+    progress = journal_progress(folder)
+    return Evaluation(folder.name, progress=progress) if progress is not None else None
+
+
+# -- formatting -------------------------------------------------------------------------------------------------
+def duration(seconds: float) -> str:
+    """3 h 05 min, 12 min, 40 s."""
+    if seconds >= 3600:
+        return f"{int(seconds // 3600)} h {int(seconds % 3600 // 60):02d} min"
+    return f"{int(seconds // 60)} min" if seconds >= 60 else f"{int(seconds)} s"
+
+
+def format_status(status: RunStatus, root: Path | None = None, now: float | None = None) -> str:
+    """A few lines per run: its state, training, selection, each evaluation."""
+    now = now if now is not None else time.time()
+    label = status.folder.relative_to(root) if root is not None and status.folder != root else status.folder
+    age = duration(max(now - status.updated, 0.0))
+    state = f"active, updated {age} ago" if status.active(now) else f"idle {age}"
+    lines = [f"{label}  ({status.name}, seed {status.seed}; {state})"]
+    lines.append(f"  train      {_train_line(status, status.active(now))}")
+    if status.selection:
+        (last_step, last), (best_step, best) = status.selection[-1], max(status.selection, key=lambda r: (r[1], r[0]))
+        per_task = f", {status.selection_episodes} episodes a task" if status.selection_episodes else ""
+        lines.append(f"  selection  {last:.2f} at step {last_step} (best {best:.2f} at {best_step}){per_task}")
+    for e in status.evaluations:
+        lines.append(f"  {e.folder:<10} {_evaluation_line(e)}")
+    return "\n".join(lines)
+
+
+def _train_line(s: RunStatus, active: bool) -> str:
+    if s.step is None:
+        return f"no step logged yet (of {s.steps})"
+    val = f"; best val loss {s.best_val:.4f}" if s.best_val is not None else ""
+    if s.trained:
+        return f"done: {s.steps} steps{val}"
+    if not active:  # its pace was another launch's; resuming (resume=true) continues from last.pt
+        return f"stopped at step {s.step} / {s.steps}{val}"
+    rate = f", {s.s_per_step:.2f} s a step" if s.s_per_step else ""
+    rollout = f" + {duration(s.selection_s)} a selection rollout" if s.selection_s else ""
+    left = f", ~{duration(s.train_left_s)} left" if s.train_left_s is not None else ""
+    return f"step {s.step} / {s.steps} ({100 * s.step / max(s.steps, 1):.0f}%){rate}{rollout}{left}{val}"
+
+
+def _evaluation_line(e: Evaluation) -> str:
+    if e.report is not None:
+        r = e.report
+        cells = []
+        for task, modes in r.get("summary", {}).items():
+            shares = " / ".join(f"{m['success']['mean']:.2f}" for m in modes.values() if "success" in m)
+            cells.append(f"{task} {shares}")
+        modes = next(iter(r.get("summary", {}).values()), {})
+        legend = " / ".join({"te": "TE", "no_te": "no TE"}.get(m, m) for m in modes)
+        episodes = next(iter(modes.values()), {}).get("episodes", "?")
+        ckpt = Path(str(r.get("checkpoint", "?"))).name
+        return f"{ckpt} (step {r.get('checkpoint_step', '?')}): {', '.join(cells)} ({legend}; {episodes} episodes)"
+    p = e.progress
+    assert p is not None
+    total = f" / {p.total}" if p.total is not None else ""
+    rate = f", {p.s_per_episode:.1f} s an episode" if p.s_per_episode is not None else ""
+    left = f", ~{duration(p.eta_s)} left" if p.eta_s is not None else ""
+    return f"running: {p.done}{total} episodes{rate}{left}"

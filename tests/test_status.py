@@ -1,0 +1,106 @@
+"""`maeact status`: what a real run's folder says about its training, selection rollouts and evaluations."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from maeact.checkpoint import read_checkpoint
+from maeact.config import load_recipe
+from maeact.evaluation import SELECTION_SEED_BASE, EpisodeJob, checkpoint_hash, evaluate, run_episode
+from maeact.evaluation.journal import EpisodeJournal, job_key
+from maeact.status import RunStatus, find_runs, format_status, run_status, step_times
+from maeact.training import train
+
+from .conftest import TINY_MAE_ACT
+
+TINY = [*TINY_MAE_ACT, "train.device=cpu", "train.num_threads=1", "train.log_every=1", "train.val_batches=1",
+        "train.steps=4", "train.eval_every=2", "train.eval_episodes=1", "train.eval_max_steps=5",
+        "train.val_every=2"]  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def runs(tiny_dataset_root, tmp_path_factory) -> Path:
+    """A folder of runs as a study leaves it: one trained row with selection rollouts, last.pt evaluated, and
+    best_success.pt's evaluation half-way (two of its three episodes journalled, as a kill leaves it)."""
+    root = tmp_path_factory.mktemp("status") / "runs"
+    out = root / "row" / "seed0"
+    recipe = load_recipe("mini/mae_act_ukh", [*TINY, f"data.root={tiny_dataset_root}", f"out={out}",
+                                f"data.cache_dir={root.parent / 'cache'}"])  # fmt: skip
+    train(recipe, progress=False)
+    evaluate(out / "last.pt", episodes=1, seeds=1, temporal_ensemble="on", max_steps=5, out=out / "eval_last",
+             progress=False)  # fmt: skip
+    ckpt = str(out / "best_success.pt")
+    journal = EpisodeJournal(out / "eval", checkpoint_hash(ckpt))
+    journal.open({}, total=3)
+    for episode in range(2):
+        job = EpisodeJob(ckpt, "insertion", SELECTION_SEED_BASE, episode, False, None, False, 5)
+        journal.append(job_key(job), run_episode(job))
+    journal.close(remove=False)
+    return root
+
+
+def test_status_reads_training_selection_and_evaluations(runs):
+    [folder] = find_runs(runs)
+    status = run_status(folder)
+    assert (status.name, status.seed, status.step, status.steps, status.trained) == ("mini/mae_act_ukh", 0, 4, 4, True)
+    assert status.best_val == pytest.approx(read_checkpoint(folder / "last.pt")["best_val_loss"])
+    assert [s for s, _ in status.selection] == [2, 4] and status.selection_episodes == 1
+    assert status.s_per_step > 0 and status.active()
+    evaluations = {e.folder: e for e in status.evaluations}
+    assert sorted(evaluations) == ["eval", "eval_last"]  # eval/step_<n>: the selection rollouts, not evaluations
+    running = evaluations["eval"].progress
+    assert (running.done, running.total) == (2, 3) and running.eta_s == pytest.approx(running.s_per_episode)
+    report = evaluations["eval_last"].report
+    text = format_status(status, runs)
+    assert text.startswith("row/seed0  (mini/mae_act_ukh, seed 0; active")
+    assert "done: 4 steps; best val loss" in text and "running: 2 / 3 episodes" in text
+    cube = report["summary"]["transfer_cube"]["te"]["success"]["mean"]
+    assert f"last.pt (step 4): transfer_cube {cube:.2f}" in text and "(TE; 1 episodes)" in text
+
+
+def test_time_per_step_ignores_rollouts_and_relaunches_and_prices_the_rollouts():
+    """Logs every 50 steps at 1 s a step; a 300 s selection rollout after step 500, a 40 s relaunch before 850."""
+    clock, wall = [], 0.0
+    for step in range(50, 1001, 50):
+        wall += 50 + (300 if step == 550 else 0) + (40 if step == 850 else 0)
+        clock.append((step, wall))
+    rate, rollout = step_times(clock, [500, 1000])  # the rollout at the last log step is not in a span yet
+    assert rate == pytest.approx(1.0) and rollout == pytest.approx(300.0)
+    assert step_times(clock, [])[1] is None
+    halfway = RunStatus(Path("r"), "r", 0, steps=2000, step=600, s_per_step=1.0, best_val=None, eval_every=500,
+                        selection_s=300.0)  # fmt: skip
+    assert halfway.train_left_s == pytest.approx(1400 + 3 * 300)  # rollouts at 1000, 1500, 2000
+    assert step_times([], []) == (None, None)
+
+
+def test_status_command_needs_no_torch_and_names_a_missing_folder(runs):
+    """`maeact status` beside a running training: no torch import (~1 s), one-line errors, --active filters."""
+    probe = (
+        "import sys\n"
+        "from maeact.cli import main\n"
+        f"assert main(['status', {str(runs)!r}]) == 0\n"
+        f"assert main(['status', {str(runs / 'missing')!r}]) == 2\n"
+        "assert 'torch' not in sys.modules, 'status imported torch'\n"
+    )
+    done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert done.stdout.startswith("row/seed0  (mini/mae_act_ukh") and "eval_last" in done.stdout
+    assert done.stderr.strip().splitlines() == [
+        f"error: {runs / 'missing'} does not exist; give the folder `maeact train` wrote runs to (out=...)"
+    ]
+    hour_ago = time.time() - 3600
+    for path in runs.rglob("*"):
+        os.utime(path, (hour_ago, hour_ago))
+    quiet = subprocess.run([sys.executable, "-m", "maeact.cli", "status", "--active", str(runs)], capture_output=True,
+                           text=True, timeout=120)  # fmt: skip
+    assert (
+        quiet.returncode == 0
+        and quiet.stdout.strip() == f"{runs}: no active runs (a run folder holds config.yaml and last.pt)"
+    )
+    assert "idle 1 h 00 min" in format_status(run_status(runs / "row" / "seed0"), runs)
