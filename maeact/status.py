@@ -122,8 +122,14 @@ def _rows(path: Path) -> list[tuple[float, float]]:
     """(step, value) rows of a metrics CSV (none when it does not exist yet)."""
     if not path.is_file():
         return []
+    rows = []
     with open(path) as f:
-        return [(float(r[0]), float(r[1])) for r in csv.reader(f) if len(r) == 2]
+        for row in csv.reader(f):
+            try:
+                rows.append((float(row[0]), float(row[1])))
+            except (IndexError, ValueError):
+                continue  # a line torn by a kill: the run relogs that step when it resumes
+    return rows
 
 
 def step_times(clock: list[tuple[float, float]], rollout_steps: list[int], window: int = 20) -> tuple:
@@ -147,7 +153,7 @@ def _evaluation(folder: Path) -> Evaluation | None:
         try:
             return Evaluation(folder.name, report=json.loads((folder / "eval.json").read_text()))
         except json.JSONDecodeError:
-            return None
+            return Evaluation(folder.name)  # neither a report nor a journal: said so, not hidden
     progress = journal_progress(folder)
     return Evaluation(folder.name, progress=progress) if progress is not None else None
 
@@ -204,7 +210,8 @@ def _evaluation_line(e: Evaluation) -> str:
         ckpt = Path(str(r.get("checkpoint", "?"))).name
         return f"{ckpt} (step {r.get('checkpoint_step', '?')}): {', '.join(cells)} ({legend}; {episodes} episodes)"
     p = e.progress
-    assert p is not None
+    if p is None:
+        return "eval.json is not valid JSON (evaluations write it atomically: was it edited?); rerun the evaluation"
     total = f" / {p.total}" if p.total is not None else ""
     rate = f", {p.s_per_episode:.1f} s an episode" if p.s_per_episode is not None else ""
     left = f", ~{duration(p.eta_s)} left" if p.eta_s is not None else ""

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import shutil
 import subprocess
 import sys
 import time
@@ -62,6 +63,18 @@ def test_status_reads_training_selection_and_evaluations(runs):
     assert "done: 4 steps; best val loss" in text and "running: 2 / 3 episodes" in text
     cube = report["summary"]["transfer_cube"]["te"]["success"]["mean"]
     assert f"last.pt (step 4): transfer_cube {cube:.2f}" in text and "(TE; 1 episodes)" in text
+
+
+def test_status_survives_torn_metrics_and_names_a_broken_report(runs, tmp_path):
+    """A kill can tear a CSV's last line; an eval.json edited by hand is named, not hidden."""
+    copy = tmp_path / "runs" / "row"
+    shutil.copytree(runs / "row" / "seed0", copy, ignore=shutil.ignore_patterns("*.pt"))
+    with open(copy / "metrics" / "scalars" / "train" / "total_loss.csv", "a") as f:
+        f.write("5,0.1\n6")  # one more logged step, then a line torn before its value
+    (copy / "eval_last" / "eval.json").write_text('{"summary": ')
+    status = run_status(copy)
+    assert status.step == 5 and {e.folder for e in status.evaluations} == {"eval", "eval_last"}
+    assert "eval_last  eval.json is not valid JSON" in format_status(status, tmp_path / "runs")
 
 
 def test_time_per_step_ignores_rollouts_and_relaunches_and_prices_the_rollouts():
