@@ -96,3 +96,24 @@ def test_a_reused_row_is_done_and_force_refuses_to_write_through_the_link(tmp_pa
     assert sorted(p.name for p in (other / "act_separate_insertion_d256/seed0").iterdir()) == [
         "config.yaml", "eval.json", "timing.txt"
     ]  # fmt: skip
+
+
+def test_the_plan_says_which_rows_are_done_started_or_queued(tmp_path):
+    """`scripts/study_plan.sh status`: results in OUT mean done, a run folder in RUNS started, else queued."""
+    _commit_results(tmp_path / "results/act_unified_images/seed0")
+    (tmp_path / "runs/mae_act_ukh_images/seed0").mkdir(parents=True)
+    proc = subprocess.run(
+        ["bash", str(ROOT / "scripts/study_plan.sh"), "status"],
+        env={**os.environ, "OUT": str(tmp_path / "results"), "RUNS": str(tmp_path / "runs")},
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert proc.returncode == 0, proc.stderr
+    lines = [line.split() for line in proc.stdout.splitlines()]
+    states = {(w[1], w[2]): w[0] for w in lines if len(w) == 3 and w[0] in ("done", "started", "queued")}
+    assert states[("study/act_unified_images", "0")] == "done"
+    assert states[("study/mae_act_ukh_images", "0")] == "started"
+    assert states[("study/act_separate_insertion_images", "0")] == "queued"
+    assert proc.stdout.splitlines()[:1] == ["queue A:"] and "queue B:" in proc.stdout
+    assert f"{tmp_path / 'runs'}: no active runs" in proc.stdout  # then `maeact status --active` of RUNS
