@@ -21,7 +21,8 @@
 # learns the same, results/fastpath-state, but an AVX2-only CPU emulates it, ~5x slower). Next: their
 # evaluations (~80 min for best_success.pt, ~40 min for last.pt, per seed, there; resumable), then the image
 # variant's four rows (seed 0; an estimated ~7 h a separate and ~14 h a unified row there), one queue per core;
-# then presence flags' third seed.
+# then presence flags' third seed and, in queue B, the screen of ACT (Unified) + task heads at 12000 steps (MAE-ACT
+# U+H keeps insertion and U does not: do the heads do it without the mixture queries?).
 # Every row also evaluates last.pt when the selection picked an earlier step (ALSO_LAST=1).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -54,6 +55,7 @@ QUEUE_B=(
   "study/act_unified_d256_unstable 2"                                        # the third seed (0.53, 0.01 so far)
   "study/mae_act_ukh_d256_presence_long 0"   # H4 x H2: flags lift MAE-ACT at 3000 steps; do they at 12000 (~5 h)?
   collect-images "${IMAGES_B[@]}"
+  "study/act_unified_h_d256_long 0"  # a screen: are the task heads alone (plain ACT + H) what keeps insertion?
 )
 figures() {  # the verdict's comparisons: each pair b - a with a bootstrap interval over seeds and episodes
   # (--pending: a pair whose row is still queued is listed as pending until that row has results)
@@ -77,7 +79,9 @@ figures() {  # the verdict's comparisons: each pair b - a with a bootstrap inter
     --compare mae_act_ukh_d256_long@last mae_act_ukh_d256_presence_long@last \
     --compare act_separate_d256_long mae_act_ukh_d256_presence_long \
     --compare act_separate_images act_unified_images --compare act_separate_images mae_act_ukh_images \
-    --compare act_unified_images mae_act_ukh_images
+    --compare act_unified_images mae_act_ukh_images \
+    --compare act_unified_d256_long act_unified_h_d256_long --compare mae_act_uh_d256_long act_unified_h_d256_long \
+    --compare act_separate_d256_long act_unified_h_d256_long
 }
 if [ "${1:-}" = figures ]; then figures; exit 0; fi
 if [ "${1:-}" = images ]; then  # recipes/_base/study_images.yaml: where its episodes go and why 120x160
