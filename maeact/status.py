@@ -51,6 +51,8 @@ class RunStatus:
     """Wall time of one selection rollout: what the logs that span one took beyond their steps' time."""
     selection: list[tuple[int, float]] = field(default_factory=list)
     """(step, mean selection success over tasks) of each selection rollout."""
+    selection_tasks: dict[str, float] = field(default_factory=dict)
+    """Each task's success at the latest selection rollout (a mean over tasks can hide a lost task)."""
     selection_episodes: int | None = None
     evaluations: list[Evaluation] = field(default_factory=list)
     updated: float = 0.0
@@ -97,6 +99,11 @@ def run_status(folder: str | Path) -> RunStatus:
     rate, rollout = step_times(clock, [s for s, _ in selection])
     val = [v for _, v in _rows(scalars / "val" / "total_loss.csv")]
     counts = sorted((scalars / "eval").glob("episodes_*.csv"))  # selection episodes per task, per rollout
+    tasks = {}
+    for path in sorted((scalars / "eval").glob("success_*.csv")):
+        rows = _rows(path)
+        if path.stem != "success_mean" and rows:
+            tasks[path.stem.removeprefix("success_")] = rows[-1][1]
     episodes = [v for _, v in _rows(counts[0])] if counts else []
     evaluations = [e for e in map(_evaluation, sorted(folder.glob("eval*"))) if e is not None]
     written = [p for p in (folder / "last.pt", *scalars.rglob("*.csv"), *folder.glob(f"eval*/{JOURNAL_NAME}"),
@@ -112,6 +119,7 @@ def run_status(folder: str | Path) -> RunStatus:
         selection_s=rollout,
         best_val=min(val) if val else None,
         selection=selection,
+        selection_tasks=tasks,
         selection_episodes=int(episodes[-1]) if episodes else None,
         evaluations=evaluations,
         updated=max((p.stat().st_mtime for p in written), default=0.0),
@@ -176,8 +184,10 @@ def format_status(status: RunStatus, root: Path | None = None, now: float | None
     lines.append(f"  train      {_train_line(status, status.active(now))}")
     if status.selection:
         (last_step, last), (best_step, best) = status.selection[-1], max(status.selection, key=lambda r: (r[1], r[0]))
-        per_task = f", {status.selection_episodes} episodes a task" if status.selection_episodes else ""
-        lines.append(f"  selection  {last:.2f} at step {last_step} (best {best:.2f} at {best_step}){per_task}")
+        episodes = f", {status.selection_episodes} episodes a task" if status.selection_episodes else ""
+        tasks = ", ".join(f"{task} {value:.2f}" for task, value in status.selection_tasks.items())
+        tasks = f" ({tasks})" if len(status.selection_tasks) > 1 else ""
+        lines.append(f"  selection  {last:.2f} at step {last_step}{tasks}; best {best:.2f} at {best_step}{episodes}")
     for e in status.evaluations:
         lines.append(f"  {e.folder:<10} {_evaluation_line(e)}")
     return "\n".join(lines)

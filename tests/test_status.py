@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
 import subprocess
@@ -63,6 +64,9 @@ def test_status_reads_training_selection_and_evaluations(runs):
     assert "done: 4 steps; best val loss" in text and "running: 2 / 3 episodes" in text
     cube = report["summary"]["transfer_cube"]["te"]["success"]["mean"]
     assert f"last.pt (step 4): transfer_cube {cube:.2f}" in text and "(TE; 1 episodes)" in text
+    rollout = json.loads((folder / "eval" / "step_4" / "eval.json").read_text())["summary"]  # the latest one
+    tasks = ", ".join(f"{t} {rollout[t]['te']['success']['mean']:.2f}" for t in ("insertion", "transfer_cube"))
+    assert f"at step 4 ({tasks}); best" in text
 
 
 def test_status_survives_torn_metrics_and_names_a_broken_report(runs, tmp_path):
