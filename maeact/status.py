@@ -2,7 +2,7 @@
 
 A study row trains for hours and evaluates for hours more, across sessions; this reads what the runs already write
 (``config.yaml``, the metrics CSVs, the evaluations' ``eval.json`` or episode journal) and says, per run, how far
-training is and how fast it goes this launch, the selection rollouts' curve, and each evaluation's result or
+training is, how fast it goes now and when it will end, the selection rollouts' curve, and each evaluation's result or
 progress. It loads no checkpoint (an image row's is ~250 MB), so it is instant on a machine busy training.
 """
 
@@ -36,6 +36,8 @@ class Evaluation:
 
 @dataclass(frozen=True)
 class RunStatus:
+    """One run folder's state, as :func:`run_status` reads it."""
+
     folder: Path
     name: str
     seed: int | None
