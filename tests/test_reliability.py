@@ -29,6 +29,8 @@ from maeact.data.dataset import TaskDatasets
 from maeact.evaluation import evaluate
 from maeact.evaluation.progress import journal_progress
 from maeact.modules import build_policy
+from maeact.training.hooks import RunState, truncate_scalars
+from maeact.training.preempt import TrainingStopped, stop_on_signals
 
 from .conftest import TINY_MAE_ACT
 
@@ -123,10 +125,30 @@ def test_training_killed_anywhere_resumes_to_identical_parameters(tiny_dataset_r
     kill_and_count(random_point, 0.2)
     step_at_kill = read_checkpoint(split / "last.pt")["step"]
     kill_and_count(lambda: any(split.glob(".last.pt.*.tmp")), 1.0)
+    # 4: SIGTERM (a scheduler's preemption, a session's end) between two periodic checkpoints: the run finishes
+    # its step, writes last.pt there and stops with the shell's status for it; nothing is lost
+    resumed_at = read_checkpoint(split / "last.pt")["step"]
+    truncate_scalars(split / "metrics", resumed_at)  # as the resume will: a row past it is then the new run's
+    proc = subprocess.Popen(cmd, env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    while _logged_step(split) <= resumed_at or _logged_step(split) % CKPT_EVERY != 1:  # it stops at this step or
+        # the next: neither is a periodic checkpoint's
+        assert proc.poll() is None and time.monotonic() < deadline, "the run ended before the signal"
+        time.sleep(0.01)
+    proc.send_signal(signal.SIGTERM)
+    stderr = proc.communicate(timeout=120)[1]
+    stopped = read_checkpoint(split / "last.pt")["step"]
+    assert proc.returncode == 128 + signal.SIGTERM, stderr[-2000:]
+    assert stderr.strip().splitlines()[-1] == (f"stopped by SIGTERM at step {stopped}/24; {split / 'last.pt'} "
+                                               "holds that step: rerun the same command with resume=true to "
+                                               "continue")  # fmt: skip
+    assert stopped % CKPT_EVERY in (1, 2) and stopped == _logged_step(split)  # between periodic saves, none lost
+    lost.append(0)
     done = subprocess.run(cmd, env=_env(), capture_output=True, text=True)
     assert done.returncode == 0, done.stderr[-2000:]
     print(f"\nkills survived: 3 (first inside the first checkpoint write; then {delay:.2f} s after a resume point "
-          f"existed, last.pt at step {step_at_kill}; then inside a later write); steps lost per kill: "
+          f"existed, last.pt at step {step_at_kill}; then inside a later write), then a SIGTERM at step {stopped} "
+          f"(last.pt written there); steps lost per stop: "
           f"{', '.join(map(str, lost))} (checkpoint every {CKPT_EVERY})")  # fmt: skip
     assert all(0 <= n <= CKPT_EVERY for n in lost), lost
 
@@ -158,6 +180,21 @@ def test_interrupted_collection_resumes_to_identical_files(tmp_path):
         assert (whole / name).read_bytes() == (split / name).read_bytes(), name
     assert not list(split.glob(".*.tmp"))
     print("\ncollection killed inside an episode write, resumed: 3 episode files byte-identical")
+
+
+def test_a_first_signal_is_recorded_and_a_second_acts_at_once():
+    """Ctrl-C inside training: the first is recorded for the step boundary, the second interrupts as before."""
+    state = RunState()
+    before = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+    with pytest.raises(KeyboardInterrupt), stop_on_signals(state):
+        os.kill(os.getpid(), signal.SIGINT)
+        time.sleep(0.1)  # Python runs the handler between bytecodes: nothing raised, only recorded
+        assert state.stop_signal == signal.SIGINT
+        os.kill(os.getpid(), signal.SIGINT)
+        time.sleep(1.0)
+    assert {s: signal.getsignal(s) for s in before} == before  # the block leaves the handlers as it found them
+    stopped = TrainingStopped(signal.SIGINT, 7, 24, Path("runs/x"))
+    assert stopped.exit_code == 130 and str(stopped).startswith("stopped by SIGINT at step 7/24; runs/x/last.pt")
 
 
 def test_evaluation_killed_half_way_resumes_to_the_same_report(tiny_dataset_root, tmp_path):

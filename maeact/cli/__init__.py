@@ -62,10 +62,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except BrokenPipeError:  # e.g. `maeact train --list | head`
         sys.stderr.close()
         return 0
-    except KeyboardInterrupt:
-        print(
-            "interrupted; finished episode files and checkpoints are kept (run again to resume)",
-            file=sys.stderr,
-        )
-        return 130
+    except KeyboardInterrupt as e:  # Ctrl-C, or a training stopped at a step boundary by a signal (its message)
+        print(str(e) or "interrupted; finished episode files and checkpoints are kept (run again to resume)",
+              file=sys.stderr)  # fmt: skip
+        return getattr(e, "exit_code", 130)
     return 0

@@ -58,6 +58,10 @@ class RunState:
     """The step :attr:`wall_s` counts from: 0, or the step of a resumed ``last.pt`` written before runs kept a
     clock (its earlier launches are not in ``wall_s``, and saying so keeps the figure honest)."""
     launched: float = field(default_factory=time.perf_counter)
+    stop_signal: int | None = None
+    """The signal that asked this launch to stop at the next step boundary (`maeact.training.preempt`)."""
+    stopped_at: int | None = None
+    """The step this launch stopped at on that signal (``last.pt`` holds it); None if it ran to its end."""
 
     @property
     def wall_s(self) -> float:

@@ -46,6 +46,7 @@ from maeact.training.hooks import (
     Validate,
     truncate_scalars,
 )
+from maeact.training.preempt import StopOnSignal, TrainingStopped, stop_on_signals
 from maeact.training.resume import open_run_folder, restore_run
 from maeact.training.schedule import build_scheduler
 from maeact.training.stepper import TrainStepper, build_optimizer
@@ -150,6 +151,9 @@ class CheckpointWriter:
 def train(recipe: RecipeConfig, *, progress: bool = True) -> Path:
     """Train ``recipe`` to its last step (or continue it with ``resume=true``); returns the run folder.
 
+    A SIGTERM or SIGINT stops it at the end of the current step with ``last.pt`` written there, and raises
+    :class:`~maeact.training.preempt.TrainingStopped` (a second signal acts at once).
+
     Under ``torchrun`` every process calls this; rank 0 logs and writes the files.
 
     Examples:
@@ -164,9 +168,12 @@ def train(recipe: RecipeConfig, *, progress: bool = True) -> Path:
             if run.state.step >= run.state.steps:
                 log.info("%s is already at step %d/%d: nothing to do", run.out, run.state.step, run.state.steps)
             else:
-                run.trainer.train()
+                with stop_on_signals(run.state):
+                    run.trainer.train()
         finally:
             run.close()
+        if run.state.stopped_at is not None:
+            raise TrainingStopped(run.state.stop_signal, run.state.stopped_at, run.state.steps, run.out)
         return run.out
     finally:
         dist.close()
@@ -284,6 +291,7 @@ def assemble(recipe: RecipeConfig, *, dist: DistContext | None = None, progress:
             workers=cfg.num_threads or 1,  # the cores the run trains on, one rollout worker each
         ).register(trainer)
     SaveCheckpoints(state, cfg.ckpt_every, writer).register(trainer)
+    StopOnSignal(state, cfg.ckpt_every, writer, trainer, dist).register(trainer)  # last: after the step's save
 
     if dist.is_main:
         _describe(recipe, dataset, steps, dist, out)
