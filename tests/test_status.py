@@ -79,6 +79,15 @@ def test_status_survives_torn_metrics_and_names_a_broken_report(runs, tmp_path):
     status = run_status(copy)
     assert status.step == 5 and {e.folder for e in status.evaluations} == {"eval", "eval_last"}
     assert "eval_last  eval.json is not valid JSON" in format_status(status, tmp_path / "runs")
+    broken = tmp_path / "runs" / "broken"
+    shutil.copytree(copy, broken)
+    (broken / "config.yaml").write_text("train: [unclosed")
+    with pytest.raises(ValueError, match=r"config\.yaml is not a readable recipe"):
+        run_status(broken)
+    done = subprocess.run([sys.executable, "-m", "maeact.cli", "status", str(tmp_path / "runs")], capture_output=True,
+                          text=True, timeout=120)  # fmt: skip
+    assert done.returncode == 0 and done.stdout.startswith("row  (mini/mae_act_ukh")  # the readable run is shown
+    assert done.stderr.startswith(f"{broken}: {broken / 'config.yaml'} is not a readable recipe")
 
 
 def test_time_per_step_ignores_rollouts_and_relaunches_and_prices_the_rollouts():

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 
@@ -22,9 +23,15 @@ def _run_status(args: argparse.Namespace) -> None:
     from maeact.status import find_runs, format_status, run_status
 
     for root in args.roots:
-        folders = find_runs(root)
-        statuses = [s for s in map(run_status, folders) if s.active() or not args.active]
-        if not statuses:
+        shown = 0
+        for folder in find_runs(root):
+            try:
+                status = run_status(folder)
+            except ValueError as e:  # one unreadable run does not hide the others
+                print(f"{folder}: {e}", file=sys.stderr)
+                continue
+            if status.active() or not args.active:
+                print(format_status(status, root))
+                shown += 1
+        if not shown:
             print(f"{root}: no {'active ' if args.active else ''}runs (a run folder holds config.yaml and last.pt)")
-        for status in statuses:
-            print(format_status(status, root))
