@@ -30,6 +30,7 @@ from maeact.evaluation import evaluate
 from maeact.evaluation.progress import journal_progress
 from maeact.modules import build_policy
 from maeact.training.hooks import RunState, truncate_scalars
+from maeact.training.lock import RunFolderLock
 from maeact.training.preempt import TrainingStopped, stop_on_signals
 
 from .conftest import TINY_MAE_ACT
@@ -180,6 +181,31 @@ def test_interrupted_collection_resumes_to_identical_files(tmp_path):
         assert (whole / name).read_bytes() == (split / name).read_bytes(), name
     assert not list(split.glob(".*.tmp"))
     print("\ncollection killed inside an episode write, resumed: 3 episode files byte-identical")
+
+
+def test_a_second_training_into_a_running_folder_is_refused(tiny_dataset_root, tmp_path):
+    """A study queue started twice, or a resume typed while the run still trains: the second launch gets one line
+    naming the holder, and touches nothing; once the first stops (here by SIGTERM), the folder is free again."""
+    out = tmp_path / "run"
+    first = subprocess.Popen(_train_cmd(tiny_dataset_root, tmp_path / "cache", out, "train.steps=100000"),
+                             env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)  # fmt: skip
+    try:
+        deadline = time.monotonic() + 120
+        while _logged_step(out) < 1:
+            assert first.poll() is None and time.monotonic() < deadline, "the first run did not start"
+            time.sleep(0.05)
+        second = subprocess.run(_train_cmd(tiny_dataset_root, tmp_path / "cache", out, "resume=true"), env=_env(),
+                                capture_output=True, text=True, timeout=120)  # fmt: skip
+        assert second.returncode == 2 and first.poll() is None
+        assert second.stderr.strip().splitlines()[-1] == (
+            f"error: run folder {out} is being trained by another process (pid {first.pid}); wait for it, stop it "
+            f"(kill -TERM {first.pid} writes last.pt and stops it), or train into another out= folder"
+        )
+    finally:
+        first.send_signal(signal.SIGTERM)
+        first.communicate(timeout=120)
+    assert first.returncode == 128 + signal.SIGTERM
+    RunFolderLock(out).acquire().release()  # the kernel released it with the process
 
 
 def test_a_first_signal_is_recorded_and_a_second_acts_at_once():

@@ -46,6 +46,7 @@ from maeact.training.hooks import (
     Validate,
     truncate_scalars,
 )
+from maeact.training.lock import RunFolderLock
 from maeact.training.preempt import StopOnSignal, TrainingStopped, stop_on_signals
 from maeact.training.resume import open_run_folder, restore_run
 from maeact.training.schedule import build_scheduler
@@ -97,6 +98,8 @@ class TrainingRun:
     loggers: list[Logger] = field(default_factory=list)
     progress: ProgressBar | None = None
     ema: EMAWeights | None = None
+    lock: RunFolderLock | None = None
+    """Rank 0's hold on the run folder (`maeact.training.lock`), released by :meth:`close`."""
 
     def close(self) -> None:
         if self.progress is not None:
@@ -104,6 +107,9 @@ class TrainingRun:
         for logger in self.loggers:
             logger.shutdown()
         self.loggers = []
+        if self.lock is not None:
+            self.lock.release()
+            self.lock = None
 
 
 class CheckpointWriter:
@@ -191,8 +197,24 @@ def set_determinism(on: bool, device: torch.device) -> None:
 
 
 def assemble(recipe: RecipeConfig, *, dist: DistContext | None = None, progress: bool = True) -> TrainingRun:
-    """Build the dataset, policy, loss, optimiser, feed, loggers and Trainer; restore ``last.pt`` on resume."""
+    """Build the dataset, policy, loss, optimiser, feed, loggers and Trainer; restore ``last.pt`` on resume.
+
+    Rank 0 holds the run folder's lock (`maeact.training.lock`) from before anything in it is touched until
+    :meth:`TrainingRun.close`; a second process training into the same folder gets a one-line error instead.
+    """
     dist = dist or DistContext()
+    lock = RunFolderLock(run_folder(recipe)).acquire() if dist.is_main else None
+    try:
+        run = _assemble(recipe, dist, progress)
+    except BaseException:
+        if lock is not None:
+            lock.release()
+        raise
+    run.lock = lock
+    return run
+
+
+def _assemble(recipe: RecipeConfig, dist: DistContext, progress: bool) -> TrainingRun:
     cfg = resolve_fast_path(recipe, dist.device).train  # before anything records or compares the recipe
     out = run_folder(recipe)
     payload = open_run_folder(recipe, out)
