@@ -27,6 +27,7 @@ from maeact.checkpoint import read_checkpoint, save_checkpoint
 from maeact.config import load_recipe
 from maeact.data.dataset import TaskDatasets
 from maeact.evaluation import evaluate
+from maeact.evaluation.journal import exclusive_folder
 from maeact.evaluation.progress import journal_progress
 from maeact.modules import build_policy
 from maeact.training.hooks import RunState, truncate_scalars
@@ -271,6 +272,22 @@ def test_evaluation_killed_half_way_resumes_to_the_same_report(tiny_dataset_root
     again = json.loads((other / "eval.json").read_text())
     assert "resumed_episodes" not in again and again["episodes"] == a["episodes"]
     print(f"\nevaluation killed after {kept} of {len(a['episodes'])} episodes, resumed: same episodes and summary")
+
+
+def test_a_second_evaluation_into_a_busy_folder_is_refused(tiny_dataset_root, tmp_path, capsys):
+    """Two evaluations into one --out would replace each other's journal: the second gets one line, and the
+    folder is free again once the first is done."""
+    ckpt = _untrained_mae_act(tiny_dataset_root, tmp_path / "run")
+    out = tmp_path / "eval"
+    args = ["eval", "--ckpt", str(ckpt), "--episodes", "1", "--seeds", "1", "--max-steps", "5", "--out", str(out)]
+    from maeact.cli import main as cli
+
+    with exclusive_folder(out):  # what a running evaluation holds
+        assert cli(args) == 2
+    expected = f"error: another evaluation is writing into {out} (its episode journal); wait for it to finish, or "
+    assert capsys.readouterr().err.strip() == expected + "give this one another --out"
+    assert not (out / "episodes.journal.jsonl").exists()  # it touched nothing
+    assert cli(args) == 0 and (out / "eval.json").is_file()
 
 
 def _untrained_mae_act(root: Path, folder: Path) -> Path:

@@ -18,7 +18,7 @@ from tqdm.auto import tqdm
 
 from maeact.data.atomic import write_json
 from maeact.envs.tasks import get_task
-from maeact.evaluation.journal import EpisodeJournal, job_key
+from maeact.evaluation.journal import EpisodeJournal, exclusive_folder, job_key
 from maeact.evaluation.report import build_report, checkpoint_hash, report_markdown
 from maeact.evaluation.rollout import (
     ACT_ENSEMBLE_K,
@@ -133,32 +133,32 @@ def evaluate(
             raise ValueError(f"--shard must be i/n with 0 <= i < n, got {index}/{count}")
         jobs = jobs[index::count]
     sha = checkpoint_hash(ckpt)
-    journal = EpisodeJournal(out, sha)
-    done = journal.load() if resume else {}
-    keys = [job_key(job) for job in jobs]
-    kept = {k: done[k] for k, job in zip(keys, jobs, strict=True) if k in done and not job.record}
-    journal.open(kept, total=len(jobs))
-    try:
-        fresh = iter(_run([j for k, j in zip(keys, jobs, strict=True) if k not in kept], workers, progress,
-                          journal=journal, resumed=len(kept)))  # fmt: skip
-        results = [kept[k] if k in kept else next(fresh) for k in keys]
-    finally:
-        journal.close(remove=False)
-    report = build_report(ckpt, payload, recipe, tasks, modes, seed_list, episodes, results, max_steps, sha)
-    if kept:
-        report["resumed_episodes"] = len(kept)
-    report["protocol"] |= fast | {"temporal_ensemble_k": k, "execute_steps": execute_steps or chunk} | oracle
-    del payload
-    if shard is not None:
-        report["shard"] = list(shard)
-    out.mkdir(parents=True, exist_ok=True)
-    recorded = [r for r in results if r.frames is not None]
-    if recorded:
-        report["recording"] = str(_record(recorded, out / "rollouts.rrd", list(recipe.data.tasks)))
-    write_json(out / "eval.json", report)
-    (out / "table.md").write_text(report_markdown(report) + "\n")
-    journal.close(remove=True)
-    report["out"] = str(out)
+    with exclusive_folder(out):  # one evaluation writes into it at a time (its journal)
+        journal = EpisodeJournal(out, sha)
+        done = journal.load() if resume else {}
+        keys = [job_key(job) for job in jobs]
+        kept = {k: done[k] for k, job in zip(keys, jobs, strict=True) if k in done and not job.record}
+        journal.open(kept, total=len(jobs))
+        try:
+            fresh = iter(_run([j for k, j in zip(keys, jobs, strict=True) if k not in kept], workers, progress,
+                              journal=journal, resumed=len(kept)))  # fmt: skip
+            results = [kept[k] if k in kept else next(fresh) for k in keys]
+        finally:
+            journal.close(remove=False)
+        report = build_report(ckpt, payload, recipe, tasks, modes, seed_list, episodes, results, max_steps, sha)
+        if kept:
+            report["resumed_episodes"] = len(kept)
+        report["protocol"] |= fast | {"temporal_ensemble_k": k, "execute_steps": execute_steps or chunk} | oracle
+        del payload
+        if shard is not None:
+            report["shard"] = list(shard)
+        recorded = [r for r in results if r.frames is not None]
+        if recorded:
+            report["recording"] = str(_record(recorded, out / "rollouts.rrd", list(recipe.data.tasks)))
+        write_json(out / "eval.json", report)
+        (out / "table.md").write_text(report_markdown(report) + "\n")
+        journal.close(remove=True)
+        report["out"] = str(out)
     return report
 
 

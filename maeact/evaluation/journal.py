@@ -17,9 +17,12 @@ can say how far a running evaluation is and when it will end (`maeact.evaluation
 
 from __future__ import annotations
 
+import contextlib
+import fcntl
 import json
 import os
 import time
+from collections.abc import Iterator
 from dataclasses import asdict
 from pathlib import Path
 
@@ -27,6 +30,30 @@ from maeact.data.atomic import write_atomic
 from maeact.evaluation.progress import JOURNAL_NAME
 from maeact.evaluation.report import episode_record
 from maeact.evaluation.rollout import EpisodeJob, EpisodeResult
+
+
+class EvaluationFolderBusy(RuntimeError):
+    """Another evaluation is writing into the folder: a second journal would replace the first's."""
+
+
+@contextlib.contextmanager
+def exclusive_folder(folder: str | Path) -> Iterator[None]:
+    """One evaluation writing into ``folder`` at a time: an ``fcntl`` lock on the folder itself (no file is
+    added to it; the kernel releases it however the process ends). A second one gets a one-line error."""
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    fd = os.open(folder, os.O_RDONLY)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise EvaluationFolderBusy(
+                f"another evaluation is writing into {folder} (its episode journal); wait for it to finish, or "
+                "give this one another --out"
+            ) from None
+        yield
+    finally:
+        os.close(fd)
 
 
 def job_key(job: EpisodeJob) -> str:
