@@ -84,7 +84,13 @@ figures() {  # the verdict's comparisons: each pair b - a with a bootstrap inter
     --compare act_separate_d256_long act_unified_h_d256_long
 }
 if [ "${1:-}" = figures ]; then figures; exit 0; fi
+hold_plan_lock() {  # one running plan: a second `run` or `images` would start every row's training twice
+  mkdir -p logs
+  exec 8> logs/.study_plan.lock  # inherited by the queues and their jobs: held while any of them runs
+  flock -n 8 || { echo "the study plan is already running (bash scripts/study_plan.sh status shows it)" >&2; exit 2; }
+}
 if [ "${1:-}" = images ]; then  # recipes/_base/study_images.yaml: where its episodes go and why 120x160
+  hold_plan_lock
   bash scripts/collect_images.sh
   mkdir -p logs
   bash scripts/study_queue.sh "${IMAGES_A[@]}" > logs/study_images_a.log 2>&1 &
@@ -116,7 +122,7 @@ if [ "${1:-}" != run ]; then
   printf 'queue A: %s\n' "${QUEUE_A[@]}"; printf 'queue B: %s\n' "${QUEUE_B[@]}"
   printf 'images A: %s\n' "${IMAGES_A[@]}"; printf 'images B: %s\n' "${IMAGES_B[@]}"; exit 0
 fi
-mkdir -p logs
+hold_plan_lock
 bash scripts/study_queue.sh "${QUEUE_A[@]}" > logs/study_plan_a.log 2>&1 &
 bash scripts/study_queue.sh "${QUEUE_B[@]}" > logs/study_plan_b.log 2>&1 &
 wait

@@ -117,3 +117,20 @@ def test_the_plan_says_which_rows_are_done_started_or_queued(tmp_path):
     assert states[("study/act_separate_insertion_images", "0")] == "queued"
     assert proc.stdout.splitlines()[:1] == ["queue A:"] and "queue B:" in proc.stdout
     assert f"{tmp_path / 'runs'}: no active runs" in proc.stdout  # then `maeact status --active` of RUNS
+
+
+def test_a_second_plan_run_is_refused_while_one_holds_the_plan_lock():
+    """`study_plan.sh run` started twice would train every row twice: the second is refused in one line (the
+    lock is held here as a running plan holds it, so nothing is started)."""
+    import fcntl
+
+    lock = ROOT / "logs" / ".study_plan.lock"
+    lock.parent.mkdir(exist_ok=True)
+    with open(lock, "w") as held:
+        fcntl.flock(held, fcntl.LOCK_EX)
+        proc = subprocess.run(["bash", str(ROOT / "scripts/study_plan.sh"), "run"], capture_output=True, text=True,
+                              timeout=120)  # fmt: skip
+    assert proc.returncode == 2, proc.stderr
+    assert proc.stderr.strip().splitlines()[-1] == (
+        "the study plan is already running (bash scripts/study_plan.sh status shows it)"
+    )
