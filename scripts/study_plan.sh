@@ -27,10 +27,17 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 export ALSO_LAST=1
+hold_plan_lock() {  # one running plan: a second `run` or `images` would start every row's training twice
+  mkdir -p logs
+  exec 8> logs/.study_plan.lock  # inherited by the queues and their jobs: held while any of them runs
+  flock -n 8 || { echo "the study plan is already running (bash scripts/study_plan.sh status shows it)" >&2; exit 2; }
+}
+case "${1:-}" in run | images) hold_plan_lock ;; esac
 # The D 128 rows' seed 0 ran in bf16 (train.amp=true, which learns the same for state rows, results/fastpath-state);
 # their other seeds do too where bf16 is native, and in fp32 where a CPU would only emulate it (~5x slower).
 native_bf16="from maeact.fastpath import cpu_has_native_bf16 as n; print(str(n()).lower())"
-D128_AMP=train.amp=$(.venv/bin/python -c "$native_bf16")
+D128_AMP=train.amp=auto  # `status` and `figures` name rows by recipe and seed only (no torch import)
+case "${1:-}" in status | figures) ;; *) D128_AMP=train.amp=$(.venv/bin/python -c "$native_bf16") ;; esac
 # The image variant (seed 0), each queue's separate row first: a unified row needs both tasks' episodes, which
 # `collect-images` (scripts/collect_images.sh, locked) collects for both queues before either queue's first row.
 IMAGES_A=("study/act_separate_insertion_images 0" "study/act_unified_images 0")
@@ -84,13 +91,7 @@ figures() {  # the verdict's comparisons: each pair b - a with a bootstrap inter
     --compare act_separate_d256_long act_unified_h_d256_long
 }
 if [ "${1:-}" = figures ]; then figures; exit 0; fi
-hold_plan_lock() {  # one running plan: a second `run` or `images` would start every row's training twice
-  mkdir -p logs
-  exec 8> logs/.study_plan.lock  # inherited by the queues and their jobs: held while any of them runs
-  flock -n 8 || { echo "the study plan is already running (bash scripts/study_plan.sh status shows it)" >&2; exit 2; }
-}
 if [ "${1:-}" = images ]; then  # recipes/_base/study_images.yaml: where its episodes go and why 120x160
-  hold_plan_lock
   bash scripts/collect_images.sh
   mkdir -p logs
   bash scripts/study_queue.sh "${IMAGES_A[@]}" > logs/study_images_a.log 2>&1 &
@@ -122,7 +123,6 @@ if [ "${1:-}" != run ]; then
   printf 'queue A: %s\n' "${QUEUE_A[@]}"; printf 'queue B: %s\n' "${QUEUE_B[@]}"
   printf 'images A: %s\n' "${IMAGES_A[@]}"; printf 'images B: %s\n' "${IMAGES_B[@]}"; exit 0
 fi
-hold_plan_lock
 bash scripts/study_queue.sh "${QUEUE_A[@]}" > logs/study_plan_a.log 2>&1 &
 bash scripts/study_queue.sh "${QUEUE_B[@]}" > logs/study_plan_b.log 2>&1 &
 wait

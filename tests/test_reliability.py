@@ -184,29 +184,26 @@ def test_interrupted_collection_resumes_to_identical_files(tmp_path):
     print("\ncollection killed inside an episode write, resumed: 3 episode files byte-identical")
 
 
-def test_a_second_training_into_a_running_folder_is_refused(tiny_dataset_root, tmp_path):
+def test_a_second_training_into_a_running_folder_is_refused(tiny_dataset_root, tmp_path, capsys):
     """A study queue started twice, or a resume typed while the run still trains: the second launch gets one line
-    naming the holder, and touches nothing; once the first stops (here by SIGTERM), the folder is free again."""
+    naming the holder and touches nothing; once the holder lets go, the folder trains."""
+    from maeact.cli import main as cli
+
     out = tmp_path / "run"
-    first = subprocess.Popen(_train_cmd(tiny_dataset_root, tmp_path / "cache", out, "train.steps=100000"),
-                             env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)  # fmt: skip
+    args = ["train", "recipe=mini/mae_act_ukh", *TRAIN, "train.steps=2", f"data.root={tiny_dataset_root}",
+            f"data.cache_dir={tmp_path / 'cache'}", f"out={out}", "resume=true"]  # fmt: skip
+    holder = RunFolderLock(out).acquire()  # what a running training holds (another process in practice)
     try:
-        deadline = time.monotonic() + 120
-        while _logged_step(out) < 1:
-            assert first.poll() is None and time.monotonic() < deadline, "the first run did not start"
-            time.sleep(0.05)
-        second = subprocess.run(_train_cmd(tiny_dataset_root, tmp_path / "cache", out, "resume=true"), env=_env(),
-                                capture_output=True, text=True, timeout=120)  # fmt: skip
-        assert second.returncode == 2 and first.poll() is None
-        assert second.stderr.strip().splitlines()[-1] == (
-            f"error: run folder {out} is being trained by another process (pid {first.pid}); wait for it, stop it "
-            f"(kill -TERM {first.pid} writes last.pt and stops it), or train into another out= folder"
-        )
+        assert cli(args) == 2
     finally:
-        first.send_signal(signal.SIGTERM)
-        first.communicate(timeout=120)
-    assert first.returncode == 128 + signal.SIGTERM
-    RunFolderLock(out).acquire().release()  # the kernel released it with the process
+        holder.release()
+    assert capsys.readouterr().err.strip() == (
+        f"error: run folder {out} is being trained by another process (pid {os.getpid()}); wait for it, stop it "
+        f"(kill -TERM {os.getpid()} writes last.pt and stops it), or train into another out= folder"
+    )
+    assert sorted(p.name for p in out.iterdir()) == [".lock"]  # nothing else touched
+    assert cli(args) == 0 and read_checkpoint(out / "last.pt")["step"] == 2
+    RunFolderLock(out).acquire().release()  # the finished run let go of it
 
 
 def test_a_first_signal_is_recorded_and_a_second_acts_at_once():
