@@ -101,12 +101,12 @@ def run_status(folder: str | Path) -> RunStatus:
     rate, rollout = step_times(clock, [s for s, _ in selection])
     val = [v for _, v in _rows(scalars / "val" / "total_loss.csv")]
     counts = sorted((scalars / "eval").glob("episodes_*.csv"))  # selection episodes per task, per rollout
+    episodes = [v for _, v in _rows(counts[0])] if counts else []
     tasks = {}
     for path in sorted((scalars / "eval").glob("success_*.csv")):
-        rows = _rows(path)
-        if path.stem != "success_mean" and rows:
+        rows = _rows(path) if path.stem != "success_mean" else []  # the mean is `selection`, read above
+        if rows:
             tasks[path.stem.removeprefix("success_")] = rows[-1][1]
-    episodes = [v for _, v in _rows(counts[0])] if counts else []
     evaluations = [e for e in map(_evaluation, sorted(folder.glob("eval*"))) if e is not None]
     written = [p for p in (folder / "last.pt", *scalars.rglob("*.csv"), *folder.glob(f"eval*/{JOURNAL_NAME}"),
                            *folder.glob("eval*/eval.json")) if p.is_file()]  # fmt: skip
@@ -180,10 +180,10 @@ def format_status(status: RunStatus, root: Path | None = None, now: float | None
     """A few lines per run: its state, training, selection, each evaluation."""
     now = now if now is not None else time.time()
     label = status.folder.relative_to(root) if root is not None and status.folder != root else status.folder
-    age = duration(max(now - status.updated, 0.0))
-    state = f"active, updated {age} ago" if status.active(now) else f"idle {age}"
+    age, active = duration(max(now - status.updated, 0.0)), status.active(now)
+    state = f"active, updated {age} ago" if active else f"idle {age}"
     lines = [f"{label}  ({status.name}, seed {status.seed}; {state})"]
-    lines.append(f"  train      {_train_line(status, status.active(now))}")
+    lines.append(f"  train      {_train_line(status, active)}")
     if status.selection:
         (last_step, last), (best_step, best) = status.selection[-1], max(status.selection, key=lambda r: (r[1], r[0]))
         episodes = f", {status.selection_episodes} episodes a task" if status.selection_episodes else ""
@@ -212,13 +212,14 @@ def _train_line(s: RunStatus, active: bool) -> str:
 def _evaluation_line(e: Evaluation) -> str:
     if e.report is not None:
         r = e.report
+        summary = r.get("summary", {})  # task -> mode -> statistics
         cells = []
-        for task, modes in r.get("summary", {}).items():
-            shares = " / ".join(f"{m['success']['mean']:.2f}" for m in modes.values() if "success" in m)
+        for task, by_mode in summary.items():
+            shares = " / ".join(f"{m['success']['mean']:.2f}" for m in by_mode.values() if "success" in m)
             cells.append(f"{task} {shares}")
-        modes = next(iter(r.get("summary", {}).values()), {})
-        legend = " / ".join({"te": "TE", "no_te": "no TE"}.get(m, m) for m in modes)
-        episodes = next(iter(modes.values()), {}).get("episodes", "?")
+        first = next(iter(summary.values()), {})  # every task has the same modes and episode count
+        legend = " / ".join({"te": "TE", "no_te": "no TE"}.get(m, m) for m in first)
+        episodes = next(iter(first.values()), {}).get("episodes", "?")
         ckpt = Path(str(r.get("checkpoint", "?"))).name
         return f"{ckpt} (step {r.get('checkpoint_step', '?')}): {', '.join(cells)} ({legend}; {episodes} episodes)"
     p = e.progress
