@@ -11,9 +11,9 @@ number of workers:
 
 from __future__ import annotations
 
+import contextlib
 import json
 import logging
-import multiprocessing as mp
 from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -27,6 +27,7 @@ from maeact.data.atomic import sweep_temp_files, write_json
 from maeact.data.hdf5 import EpisodeFileError, episode_path, read_episode, write_episode
 from maeact.data.scripted_episode import ScriptedDemo
 from maeact.envs.tasks import get_task
+from maeact.pool import spawn_pool
 
 log = logging.getLogger(__name__)
 META_FILE = "meta.json"
@@ -229,9 +230,8 @@ def collect(
     settings = CollectSettings(task, int(seed), size, tuple(cameras), shadows, compression)
     attempts = _load_meta(out, settings)
     cap = max_attempts or 2 * episodes + 10
-    ctx = mp.get_context("spawn")
-    pool = ctx.Pool(workers) if workers > 1 else None
-    try:
+    pool = spawn_pool(workers) if workers > 1 else None
+    with pool or contextlib.nullcontext():  # leaving early (Ctrl-C, an error) terminates the workers
         bar = tqdm(total=episodes, desc=f"screen {task}", unit="ep", disable=not progress)
         bar.update(min(len(_select(attempts, episodes, keep_failed)), episodes))
         while len(_select(attempts, episodes, keep_failed)) < episodes and len(attempts) < cap:
@@ -257,8 +257,4 @@ def collect(
         for _ in _map(_record, todo, pool):
             bar.update(1)
         bar.close()
-    finally:
-        if pool is not None:
-            pool.close()
-            pool.join()
     return CollectReport(out, attempts, kept, len(todo), skipped)

@@ -8,7 +8,6 @@ otherwise. Jobs run inline or in a pool of worker processes (results do not depe
 from __future__ import annotations
 
 import math
-import multiprocessing as mp
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -30,6 +29,7 @@ from maeact.evaluation.rollout import (
     run_episode,
     worker_init,
 )
+from maeact.pool import spawn_pool
 
 
 def evaluate(
@@ -200,7 +200,7 @@ def _run(
         if not jobs:
             return results
         if workers > 1:
-            with mp.get_context("spawn").Pool(min(workers, len(jobs)), initializer=worker_init) as pool:
+            with spawn_pool(min(workers, len(jobs)), initializer=worker_init) as pool:
                 for job, r in zip(jobs, pool.imap(run_episode, jobs), strict=True):
                     finished(job, r)
             return results
