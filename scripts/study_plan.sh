@@ -5,7 +5,7 @@
 #   bash scripts/study_plan.sh run       # runs it (two queues side by side; resumable: rerun to continue)
 #   bash scripts/study_plan.sh images    # the image variant: 120x160 episodes, then its rows (seed 0) as two queues
 #   bash scripts/study_plan.sh figures   # figures/study.md (with the verdict's row differences), curves, bars
-#   bash scripts/study_plan.sh status    # each queued row done / started / queued, then `maeact status --active`
+#   bash scripts/study_plan.sh status    # each queued row done / evaluating / started / queued, then `maeact status --active`
 #
 # Done so far (results/cpu-study-2/README.md): the D 256 core rows, 3 training seeds each; the teacher-selection
 # screen; the 12000-step rows of unified ACT, MAE-ACT U+K+H and separate ACT, 3 seeds each, every last.pt
@@ -100,20 +100,25 @@ if [ "${1:-}" = images ]; then  # recipes/_base/study_images.yaml: where its epi
   figures
   exit 0
 fi
-if [ "${1:-}" = status ]; then  # each queue's rows: done (results in OUT), started (a run in RUNS) or queued
+if [ "${1:-}" = status ]; then  # each queue's rows: done, evaluating, started (training) or queued
   OUT=${OUT:-results/cpu-study-2}; RUNS=${RUNS:-runs/cpu-study-2}  # as scripts/study_row.sh
+  JOURNAL=episodes.journal.jsonl  # maeact/evaluation/progress.py's JOURNAL_NAME
   row_state() {  # row_state <recipe> <seed> [overrides]
-    local name=${1#*/}
-    if [ -f "$OUT/$name/seed$2/eval.json" ]; then echo "done     $1 $2"
-    elif [ -d "$RUNS/$name/seed$2" ]; then echo "started  $1 $2"
-    else echo "queued   $1 $2"; fi
+    local name=${1#*/} run dest
+    run="$RUNS/$name/seed$2"; dest="$OUT/$name/seed$2"
+    # an episode journal without its eval.json: an evaluation under way (or interrupted: the next run resumes it)
+    if { [ -f "$run/eval/$JOURNAL" ] && [ ! -f "$run/eval/eval.json" ]; } \
+      || { [ -f "$run/eval_last/$JOURNAL" ] && [ ! -f "$run/eval_last/eval.json" ]; }; then echo "evaluating $1 $2"
+    elif [ -f "$dest/eval.json" ] && [ -f "$dest/timing.txt" ]; then echo "done       $1 $2"  # study_row.sh's test
+    elif [ -d "$run" ]; then echo "started    $1 $2"
+    else echo "queued     $1 $2"; fi
   }
   for queue in A B; do
     declare -n items="QUEUE_$queue"
     echo "queue $queue:"
     for item in "${items[@]}"; do
       # shellcheck disable=SC2086
-      [ "$item" = collect-images ] && echo "         collect-images" || { printf '  '; row_state $item; }
+      [ "$item" = collect-images ] && echo "           collect-images" || { printf '  '; row_state $item; }
     done
   done
   if [ -d "$RUNS" ]; then echo; .venv/bin/maeact status "$RUNS" --active; fi
