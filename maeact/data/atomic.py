@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import fcntl
 import json
 import os
 import tempfile
@@ -56,3 +57,14 @@ def sweep_temp_files(folder: str | Path, extra: tuple[str, ...] = ()) -> list[Pa
     for p in leftovers:
         p.unlink(missing_ok=True)
     return leftovers
+
+
+def try_exclusive_lock(fd: int) -> bool:
+    """Take an exclusive ``fcntl`` lock on the open descriptor `fd` without waiting: False when another process
+    holds it. The kernel frees it when the descriptor closes, however the process ends (kill -9 included), so a
+    stale lock never blocks a resume."""
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        return False
+    return True

@@ -18,7 +18,6 @@ can say how far a running evaluation is and when it will end (`maeact.evaluation
 from __future__ import annotations
 
 import contextlib
-import fcntl
 import json
 import os
 import time
@@ -26,7 +25,7 @@ from collections.abc import Iterator
 from dataclasses import asdict
 from pathlib import Path
 
-from maeact.data.atomic import write_atomic
+from maeact.data.atomic import try_exclusive_lock, write_atomic
 from maeact.evaluation.progress import JOURNAL_NAME
 from maeact.evaluation.report import episode_record
 from maeact.evaluation.rollout import EpisodeJob, EpisodeResult
@@ -44,13 +43,11 @@ def exclusive_folder(folder: str | Path) -> Iterator[None]:
     folder.mkdir(parents=True, exist_ok=True)
     fd = os.open(folder, os.O_RDONLY)
     try:
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
+        if not try_exclusive_lock(fd):
             raise EvaluationFolderBusy(
                 f"another evaluation is writing into {folder} (its episode journal); wait for it to finish, or "
                 "give this one another --out"
-            ) from None
+            )
         yield
     finally:
         os.close(fd)

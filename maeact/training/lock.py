@@ -8,10 +8,10 @@ blocks a resume; the file keeps the holder's pid for the message.
 
 from __future__ import annotations
 
-import fcntl
 import os
 from pathlib import Path
 
+from maeact.data.atomic import try_exclusive_lock
 from maeact.training.resume import RunFolderError
 
 LOCK_NAME = ".lock"
@@ -28,15 +28,13 @@ class RunFolderLock:
     def acquire(self) -> RunFolderLock:
         self.path.parent.mkdir(parents=True, exist_ok=True)
         fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
+        if not try_exclusive_lock(fd):
             holder = os.read(fd, 32).decode(errors="replace").strip() or "unknown"
             os.close(fd)
             raise RunFolderError(
                 f"run folder {self.path.parent} is being trained by another process (pid {holder}); wait for it, "
                 f"stop it (kill -TERM {holder} writes last.pt and stops it), or train into another out= folder"
-            ) from None
+            )
         os.ftruncate(fd, 0)
         os.write(fd, f"{os.getpid()}\n".encode())
         self._fd = fd
