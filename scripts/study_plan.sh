@@ -3,6 +3,8 @@
 #
 #   bash scripts/study_plan.sh           # prints the plan
 #   bash scripts/study_plan.sh run       # runs it (two queues side by side; resumable: rerun to continue)
+#   bash scripts/study_plan.sh start     # `run` in the background, past the terminal's end (logs/study_plan_*.log)
+#   bash scripts/study_plan.sh stop      # SIGTERM to all of it: every training writes last.pt at its step and stops
 #   bash scripts/study_plan.sh images    # the image variant: 120x160 episodes, then its rows (seed 0) as two queues
 #   bash scripts/study_plan.sh figures   # figures/study.md (with the verdict's row differences), curves, bars
 #   bash scripts/study_plan.sh status    # each queued row done / evaluating / started / queued, then `maeact status --active`
@@ -26,12 +28,47 @@
 # Every row also evaluates last.pt when the selection picked an earlier step (ALSO_LAST=1).
 set -euo pipefail
 cd "$(dirname "$0")/.."
+LOGS=${LOGS:-logs}  # the queues' logs, the plan lock and its process group (tests point it elsewhere)
 export ALSO_LAST=1
 hold_plan_lock() {  # one running plan: a second `run` or `images` would start every row's training twice
-  mkdir -p logs
-  exec 8> logs/.study_plan.lock  # inherited by the queues and their jobs: held while any of them runs
+  mkdir -p "$LOGS"
+  exec 8> "$LOGS/.study_plan.lock"  # inherited by the queues and their jobs: held while any of them runs
   flock -n 8 || { echo "the study plan is already running (bash scripts/study_plan.sh status shows it)" >&2; exit 2; }
+  # `stop` signals the plan's process group, so it is recorded only when the plan leads one (as `start` makes it;
+  # a plain `... &` from a script shares its caller's group, which `stop` must not kill)
+  if [ "$(ps -o pgid= -p $$ | tr -d ' ')" = "$$" ]; then echo $$ > "$LOGS/.study_plan.pid"; else rm -f "$LOGS/.study_plan.pid"; fi
 }
+plan_running() { mkdir -p "$LOGS"; ! flock -n "$LOGS/.study_plan.lock" true; }
+if [ "${1:-}" = start ]; then  # earlier logs are kept as .prev<N>, N the first number no log has yet
+  plan_running && { echo "the study plan is already running (bash scripts/study_plan.sh status shows it)" >&2; exit 2; }
+  n=1
+  while compgen -G "$LOGS/study_plan_*.log.prev$n" > /dev/null || { [ "$n" = 1 ] && compgen -G "$LOGS/study_plan_*.log.prev" > /dev/null; }; do
+    n=$((n + 1))
+  done
+  for log in "$LOGS"/study_plan_{run,a,b}.log; do
+    if [ -f "$log" ]; then mv "$log" "$log.prev$n"; fi
+  done
+  # its own session: a terminal's Ctrl-C or hang-up does not reach it, and `stop` signals the whole group
+  rm -f "$LOGS/.study_plan.pid"
+  setsid nohup bash scripts/study_plan.sh run > "$LOGS/study_plan_run.log" 2>&1 < /dev/null &
+  for _ in $(seq 50); do [ -s "$LOGS/.study_plan.pid" ] && break; sleep 0.1; done  # written once it holds the lock
+  echo "study plan started (process group $(cat "$LOGS/.study_plan.pid" 2>/dev/null || echo "$!"); $LOGS/study_plan_{run,a,b}.log, earlier ones *.prev$n)"
+  echo "watch: bash scripts/study_plan.sh status    stop: bash scripts/study_plan.sh stop"
+  exit 0
+fi
+if [ "${1:-}" = stop ]; then  # the queues die at once; each training finishes its step and writes last.pt there
+  plan_running || { echo "the study plan is not running"; exit 0; }
+  group=$(cat "$LOGS/.study_plan.pid" 2>/dev/null || true)
+  if [ -z "$group" ] || ! kill -0 -- "-$group" 2>/dev/null; then
+    echo "the study plan runs but does not lead a process group (not started by 'start'): stop it with" \
+      "kill -TERM -- -<its process group> (ps -o pgid= -p <pid of study_plan.sh run>)" >&2
+    exit 2
+  fi
+  kill -TERM -- "-$group"
+  echo "sent SIGTERM to the study plan (process group $group): trainings write last.pt at their step and stop;" \
+    "bash scripts/study_plan.sh start resumes"
+  exit 0
+fi
 case "${1:-}" in run | images) hold_plan_lock ;; esac
 # The D 128 rows' seed 0 ran in bf16 (train.amp=true, which learns the same for state rows, results/fastpath-state);
 # their other seeds do too where bf16 is native, and in fp32 where a CPU would only emulate it (~5x slower).
@@ -93,9 +130,9 @@ figures() {  # the verdict's comparisons: each pair b - a with a bootstrap inter
 if [ "${1:-}" = figures ]; then figures; exit 0; fi
 if [ "${1:-}" = images ]; then  # recipes/_base/study_images.yaml: where its episodes go and why 120x160
   bash scripts/collect_images.sh
-  mkdir -p logs
-  bash scripts/study_queue.sh "${IMAGES_A[@]}" > logs/study_images_a.log 2>&1 &
-  bash scripts/study_queue.sh "${IMAGES_B[@]}" > logs/study_images_b.log 2>&1 &
+  mkdir -p "$LOGS"
+  bash scripts/study_queue.sh "${IMAGES_A[@]}" > "$LOGS/study_images_a.log" 2>&1 &
+  bash scripts/study_queue.sh "${IMAGES_B[@]}" > "$LOGS/study_images_b.log" 2>&1 &
   wait
   figures
   exit 0
@@ -128,7 +165,7 @@ if [ "${1:-}" != run ]; then
   printf 'queue A: %s\n' "${QUEUE_A[@]}"; printf 'queue B: %s\n' "${QUEUE_B[@]}"
   printf 'images A: %s\n' "${IMAGES_A[@]}"; printf 'images B: %s\n' "${IMAGES_B[@]}"; exit 0
 fi
-bash scripts/study_queue.sh "${QUEUE_A[@]}" > logs/study_plan_a.log 2>&1 &
-bash scripts/study_queue.sh "${QUEUE_B[@]}" > logs/study_plan_b.log 2>&1 &
+bash scripts/study_queue.sh "${QUEUE_A[@]}" > "$LOGS/study_plan_a.log" 2>&1 &
+bash scripts/study_queue.sh "${QUEUE_B[@]}" > "$LOGS/study_plan_b.log" 2>&1 &
 wait
 figures

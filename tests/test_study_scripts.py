@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import os
+import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -137,18 +139,60 @@ def test_the_plan_says_which_rows_are_done_evaluating_started_or_queued(tmp_path
     assert f"{tmp_path / 'runs'}: no active runs" in proc.stdout  # then `maeact status --active` of RUNS
 
 
-def test_a_second_plan_run_is_refused_while_one_holds_the_plan_lock():
-    """`study_plan.sh run` started twice would train every row twice: the second is refused in one line (the
-    lock is held here as a running plan holds it, so nothing is started)."""
-    import fcntl
+def _plan(logs: Path, *args: str) -> subprocess.CompletedProcess:
+    return subprocess.run(["bash", str(ROOT / "scripts/study_plan.sh"), *args], env={**os.environ, "LOGS": str(logs)},
+                          capture_output=True, text=True, timeout=120)  # fmt: skip
 
-    lock = ROOT / "logs" / ".study_plan.lock"
-    lock.parent.mkdir(exist_ok=True)
-    with open(lock, "w") as held:
-        fcntl.flock(held, fcntl.LOCK_EX)
-        proc = subprocess.run(["bash", str(ROOT / "scripts/study_plan.sh"), "run"], capture_output=True, text=True,
-                              timeout=120)  # fmt: skip
-    assert proc.returncode == 2, proc.stderr
-    assert proc.stderr.strip().splitlines()[-1] == (
-        "the study plan is already running (bash scripts/study_plan.sh status shows it)"
-    )
+
+def _running_plan(logs: Path, group_leader: bool = True) -> subprocess.Popen:
+    """A process holding the plan lock as a running plan does (its queues inherit it), and, as `start` makes
+    it, leading its own process group, recorded for `stop`."""
+    logs.mkdir(parents=True, exist_ok=True)
+    lock = logs / ".study_plan.lock"
+    holder = subprocess.Popen(["flock", str(lock), "sleep", "120"], start_new_session=group_leader)
+    for _ in range(100):  # until it holds the lock
+        if subprocess.run(["flock", "-n", str(lock), "true"]).returncode != 0:
+            break
+        time.sleep(0.05)
+    if group_leader:
+        (logs / ".study_plan.pid").write_text(f"{holder.pid}\n")
+    return holder
+
+
+ALREADY_RUNNING = "the study plan is already running (bash scripts/study_plan.sh status shows it)"
+
+
+def test_a_second_plan_is_refused_and_stop_ends_the_running_one(tmp_path):
+    """`run` or `start` while a plan runs would train every row twice: refused in one line, the logs left in
+    place. `stop` sends SIGTERM to the plan's process group (each training writes last.pt and stops); with
+    nothing running it says so."""
+    logs = tmp_path / "logs"
+    holder = _running_plan(logs)
+    try:
+        (logs / "study_plan_a.log").write_text("the running plan's log\n")
+        for command in ("run", "start"):
+            proc = _plan(logs, command)
+            assert proc.returncode == 2, proc.stderr
+            assert proc.stderr.strip().splitlines()[-1] == ALREADY_RUNNING
+        assert sorted(p.name for p in logs.glob("study_plan_*")) == ["study_plan_a.log"]  # nothing rotated
+        stopped = _plan(logs, "stop")
+        assert stopped.returncode == 0, stopped.stderr
+        assert f"sent SIGTERM to the study plan (process group {holder.pid})" in stopped.stdout
+        assert holder.wait(timeout=30) == -signal.SIGTERM
+    finally:
+        holder.kill()
+    assert _plan(logs, "stop").stdout.strip() == "the study plan is not running"
+
+
+def test_stop_will_not_signal_a_plan_that_leads_no_process_group(tmp_path):
+    """A plan started with a plain `... &` from a script shares its caller's process group: `stop` refuses
+    rather than kill the caller, and says how to stop it."""
+    logs = tmp_path / "logs"
+    holder = _running_plan(logs, group_leader=False)
+    try:
+        proc = _plan(logs, "stop")
+        assert proc.returncode == 2 and "does not lead a process group" in proc.stderr
+        assert holder.poll() is None  # still running
+    finally:
+        holder.kill()
+        holder.wait()
