@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import multiprocessing as mp
 import signal
-from collections.abc import Callable
+from collections.abc import Callable, Iterable, Iterator
 from multiprocessing.pool import Pool
 from typing import Any
 
@@ -27,3 +27,18 @@ def spawn_pool(processes: int, initializer: Callable[..., Any] | None = None, in
     """A ``spawn`` pool (MuJoCo's GL context and torch's threads do not survive a fork) whose workers ignore
     SIGINT; use it as a context manager, so that leaving the block early (an interrupt, an error) terminates it."""
     return mp.get_context("spawn").Pool(processes, initializer=_init_worker, initargs=(initializer, initargs))
+
+
+def imap_polling(pool: Pool, fn: Callable, jobs: Iterable, poll: Callable[[], None], every_s: float = 0.5) -> Iterator:
+    """``pool.imap(fn, jobs)``, calling ``poll()`` before each result and every ``every_s`` while waiting for
+    one: ``poll`` raises to give up early (a training run asked to stop), and leaving the pool's block then
+    terminates the workers."""
+    results = pool.imap(fn, jobs)
+    while True:
+        poll()
+        try:
+            yield results.next(timeout=every_s)
+        except mp.TimeoutError:
+            continue
+        except StopIteration:
+            return

@@ -11,7 +11,8 @@ import torch
 from maeact.checkpoint import save_checkpoint
 from maeact.config import load_recipe
 from maeact.data.dataset import TaskDatasets
-from maeact.evaluation import EVAL_SEED_BASE, evaluate, record_episode, results_table
+from maeact.evaluation import EVAL_SEED_BASE, EvaluationStopped, evaluate, record_episode, results_table
+from maeact.evaluation.progress import journal_progress
 from maeact.modules import build_policy
 from maeact.recording import Recording
 
@@ -35,7 +36,18 @@ def untrained_ckpt(tiny_dataset_root, tmp_path_factory):
 def test_eval_report_and_determinism_across_workers(untrained_ckpt, tmp_path):
     kwargs = {"episodes": 2, "seeds": 2, "max_steps": 12, "progress": False}
     one = evaluate(untrained_ckpt, workers=1, out=tmp_path / "w1", **kwargs)
+
+    # Two workers, stopped once an episode is in (as a training run's stop signal stops its selection rollout),
+    # then rerun: the journalled episodes are kept, the rest run, the report is the one-worker run's.
+    def one_episode_in() -> bool:
+        progress = journal_progress(tmp_path / "w2")
+        return progress is not None and progress.done >= 1
+
+    with pytest.raises(EvaluationStopped) as cut:
+        evaluate(untrained_ckpt, workers=2, out=tmp_path / "w2", stop=one_episode_in, **kwargs)
+    assert 1 <= cut.value.done < cut.value.total == 16 and not (tmp_path / "w2" / "eval.json").exists()
     two = evaluate(untrained_ckpt, workers=2, out=tmp_path / "w2", **kwargs)
+    assert two["resumed_episodes"] == cut.value.done
     digests = [(e["task"], e["seed"], e["episode"], e["temporal_ensemble"], e["digest"]) for e in one["episodes"]]
     assert digests == [
         (e["task"], e["seed"], e["episode"], e["temporal_ensemble"], e["digest"]) for e in two["episodes"]

@@ -1,4 +1,4 @@
-"""Pool workers leave a terminal's Ctrl-C to the parent (maeact/pool.py)."""
+"""Pool workers leave a terminal's Ctrl-C to the parent, and `imap_polling` can give up early (maeact/pool.py)."""
 
 from __future__ import annotations
 
@@ -7,7 +7,9 @@ import os
 import signal
 import time
 
-from maeact.pool import spawn_pool
+import pytest
+
+from maeact.pool import imap_polling, spawn_pool
 
 
 def _worker_pids() -> set[int]:
@@ -38,3 +40,24 @@ def test_pool_still_terminates_its_workers():
     for p in workers:
         p.join(timeout=10)
         assert not p.is_alive()
+
+
+class _GiveUp(Exception):
+    pass
+
+
+def test_imap_polling_gives_up_between_results_and_otherwise_is_imap():
+    """``poll`` runs before each result and while waiting: raising there leaves early (the block then
+    terminates the workers); a poll that never raises yields ``imap``'s results in order."""
+    with spawn_pool(2) as pool:
+        assert list(imap_polling(pool, abs, range(-6, 0), lambda: None, every_s=0.05)) == [6, 5, 4, 3, 2, 1]
+        got: list = []
+
+        def poll() -> None:
+            if got:
+                raise _GiveUp
+
+        with pytest.raises(_GiveUp):
+            for r in imap_polling(pool, time.sleep, [0.2] * 20, poll, every_s=0.05):
+                got.append(r)
+        assert got == [None]  # stopped after the first of 20 results

@@ -15,6 +15,7 @@ import shutil
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -164,6 +165,65 @@ def test_training_killed_anywhere_resumes_to_identical_parameters(tiny_dataset_r
     assert _csv_rows(whole) == _csv_rows(split)  # no duplicated or missing step rows
     assert not list(split.glob(".*.tmp"))
     print("parameters, optimiser state, RNG state and every metrics row identical to the uninterrupted run")
+
+
+ROLLOUTS = ["train.steps=8", "train.eval_every=4", "train.eval_episodes=2", "train.eval_max_steps=20"]
+"""Selection rollouts at steps 4 and 8 (the last), 2 episodes per task: four episodes to cut one short in."""
+
+
+def test_a_sigterm_during_a_selection_rollout_stops_at_once_and_the_resume_redoes_it(tiny_dataset_root, tmp_path,
+                                                                                       caplog):  # fmt: skip
+    """A stop signal does not wait for a selection rollout (an image row's takes minutes; a scheduler's grace
+    period is ~30 s): the run stops after the episode under way with last.pt at that step, the rollout
+    pending; the resumed run redoes it first. Cut at a middle rollout and at the last step's, the run ends as
+    an uninterrupted one: same parameters, every metrics row (the selection curve included), same rollouts and
+    the same best_success.pt. (In this process, the signal sent by a watcher thread: the CLI's exit status for
+    a stop is the kill-anywhere test's.)"""
+    from maeact.training import train
+
+    data = [f"data.root={tiny_dataset_root}", f"data.cache_dir={tmp_path / 'cache'}"]
+
+    def recipe(out: Path, *extra: str):
+        return load_recipe("mini/mae_act_ukh", [*TRAIN, *ROLLOUTS, *data, f"out={out}", *extra])
+
+    whole = train(recipe(tmp_path / "whole"), progress=False)
+    split = tmp_path / "split"
+
+    def episodes_done(step: int) -> int:
+        journal = split / "eval" / f"step_{step}" / "episodes.journal.jsonl"
+        return sum(map(_is_json, journal.read_text().splitlines()[1:])) if journal.is_file() else 0
+
+    def sigterm_once_one_episode_is_done(step: int) -> None:
+        deadline = time.monotonic() + 120
+        while episodes_done(step) < 1 and time.monotonic() < deadline:
+            time.sleep(0.01)
+        os.kill(os.getpid(), signal.SIGTERM)  # delivered to the main thread, where the run records it
+
+    caplog.set_level("INFO", logger="maeact")
+    for step in (4, 8):  # a middle rollout, then the last step's
+        watcher = threading.Thread(target=sigterm_once_one_episode_is_done, args=(step,), daemon=True)
+        watcher.start()
+        with pytest.raises(TrainingStopped) as stopped:
+            train(recipe(split, "resume=true"), progress=False)
+        watcher.join()
+        assert stopped.value.step == step and stopped.value.exit_code == 128 + signal.SIGTERM
+        assert f"step {step}: selection rollout cut short by a stop signal after" in caplog.text
+        assert episodes_done(step) < 4 and not (split / "eval" / f"step_{step}" / "eval.json").exists()
+        last = read_checkpoint(split / "last.pt")
+        assert last["step"] == step and last["extra"]["pending_rollout"] == step
+    train(recipe(split, "resume=true"), progress=False)
+    assert "step 8: redoing the selection rollout a stop signal cut short" in caplog.text
+    assert read_checkpoint(split / "last.pt")["extra"]["pending_rollout"] is None  # a rerun does not redo it
+
+    a, b = read_checkpoint(whole / "last.pt"), read_checkpoint(split / "last.pt")
+    assert a["step"] == b["step"] == 8
+    assert all(torch.equal(a["model"][k], b["model"][k]) for k in a["model"])
+    assert _csv_rows(whole) == _csv_rows(split)  # the curve at steps 4 and 8, nothing twice, nothing missing
+    for step in (4, 8):
+        ra, rb = (json.loads((run / "eval" / f"step_{step}" / "eval.json").read_text()) for run in (whole, split))
+        assert ra["episodes"] == rb["episodes"] and ra["summary"] == rb["summary"]
+    sa, sb = read_checkpoint(whole / "best_success.pt"), read_checkpoint(split / "best_success.pt")
+    assert sa["step"] == sb["step"] and all(torch.equal(sa["model"][k], sb["model"][k]) for k in sa["model"])
 
 
 def test_interrupted_collection_resumes_to_identical_files(tmp_path):

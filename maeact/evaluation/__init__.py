@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING
 from maeact.lazy import lazy_exports
 
 if TYPE_CHECKING:
-    from maeact.evaluation.driver import evaluate, record_episode
+    from maeact.evaluation.driver import EvaluationStopped, evaluate, record_episode
     from maeact.evaluation.report import (
         checkpoint_hash,
         confusion,
@@ -35,6 +35,7 @@ if TYPE_CHECKING:
 _WHERE = {
     "EVAL_SEED_BASE": "rollout",
     "EpisodeJob": "rollout",
+    "EvaluationStopped": "driver",
     "EpisodeResult": "rollout",
     "RolloutWorker": "rollout",
     "SEED_STRIDE": "rollout",
@@ -57,6 +58,7 @@ __all__ = [
     "SELECTION_SEED_BASE",
     "EpisodeJob",
     "EpisodeResult",
+    "EvaluationStopped",
     "RolloutWorker",
     "checkpoint_hash",
     "confusion",

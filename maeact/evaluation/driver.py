@@ -8,7 +8,7 @@ otherwise. Jobs run inline or in a pool of worker processes (results do not depe
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -29,7 +29,7 @@ from maeact.evaluation.rollout import (
     run_episode,
     worker_init,
 )
-from maeact.pool import spawn_pool
+from maeact.pool import imap_polling, spawn_pool
 
 
 def evaluate(
@@ -54,6 +54,7 @@ def evaluate(
     channels_last: bool | str = "auto",
     resume: bool = True,
     task_oracle: bool = False,
+    stop: Callable[[], bool] | None = None,
 ) -> dict:
     """Evaluate a checkpoint; writes ``eval.json`` and ``table.md`` (and ``rollouts.rrd`` with ``record``).
 
@@ -80,6 +81,10 @@ def evaluate(
 
     ``shard=(i, n)`` runs only every n-th episode job starting at the i-th (0-based), a deterministic slice of
     the same protocol: `maeact.evaluation.merge_reports` of all n shards equals the unsharded run.
+
+    ``stop``: asked between episodes (and every half second while workers run them); once it says true, the
+    evaluation raises :class:`EvaluationStopped`, its finished episodes journalled for a rerun to reuse. A
+    training run passes its stop signal, so a SIGTERM during a selection rollout is not kept waiting for it.
     Returns the results dictionary (see ``eval.json``).
     """
     from maeact.checkpoint import read_checkpoint, recipe_from_dict
@@ -141,7 +146,7 @@ def evaluate(
         journal.open(kept, total=len(jobs))
         try:
             fresh = iter(_run([j for k, j in zip(keys, jobs, strict=True) if k not in kept], workers, progress,
-                              journal=journal, resumed=len(kept)))  # fmt: skip
+                              journal=journal, resumed=len(kept), stop=stop))  # fmt: skip
             results = [kept[k] if k in kept else next(fresh) for k in keys]
         finally:
             journal.close(remove=False)
@@ -177,15 +182,25 @@ def oracle_check(recipe, tasks: Sequence[str]) -> None:
         )
 
 
+class EvaluationStopped(RuntimeError):
+    """An evaluation's ``stop`` said true before its last episode; the finished ones are in its journal."""
+
+    def __init__(self, done: int, total: int) -> None:
+        super().__init__(f"evaluation stopped after {done} of {total} episodes (journalled: a rerun continues)")
+        self.done, self.total = done, total
+
+
 def _run(
     jobs: list[EpisodeJob],
     workers: int,
     progress: bool,
     journal: EpisodeJournal | None = None,
     resumed: int = 0,
+    stop: Callable[[], bool] | None = None,
 ) -> list[EpisodeResult]:
     """Run ``jobs`` (results in job order), journalling each finished episode; ``resumed`` episodes of the same
-    evaluation were done before (the progress bar counts them)."""
+    evaluation were done before (the progress bar counts them). Raises :class:`EvaluationStopped` once ``stop``
+    says true."""
     results: list[EpisodeResult] = []
 
     def finished(job: EpisodeJob, result: EpisodeResult) -> None:
@@ -194,20 +209,25 @@ def _run(
             journal.append(job_key(job), result)
         bar.update(1)
 
+    def check_stop() -> None:
+        if stop is not None and stop():
+            raise EvaluationStopped(resumed + len(results), resumed + len(jobs))
+
     with tqdm(total=len(jobs) + resumed, initial=resumed, desc="evaluate", unit="ep", disable=not progress) as bar:
         if resumed:
             bar.write(f"resuming: {resumed} episodes of this evaluation were done before (journal)")
         if not jobs:
             return results
         if workers > 1:
-            with spawn_pool(min(workers, len(jobs)), initializer=worker_init) as pool:
-                for job, r in zip(jobs, pool.imap(run_episode, jobs), strict=True):
+            with spawn_pool(min(workers, len(jobs)), initializer=worker_init) as pool:  # left early: terminated
+                for job, r in zip(jobs, imap_polling(pool, run_episode, jobs, check_stop), strict=True):
                     finished(job, r)
             return results
         threads = torch.get_num_threads()
         worker_init()  # as in a worker: one thread
         try:
             for job in jobs:
+                check_stop()
                 finished(job, run_episode(job))
         finally:
             torch.set_num_threads(threads)

@@ -62,6 +62,9 @@ class RunState:
     """The signal that asked this launch to stop at the next step boundary (`maeact.training.preempt`)."""
     stopped_at: int | None = None
     """The step this launch stopped at on that signal (``last.pt`` holds it); None if it ran to its end."""
+    pending_rollout: int | None = None
+    """The step whose selection rollout a stop signal cut short (checkpointed: the resumed run redoes it first,
+    with the same weights, so the curve and ``best_success.pt`` come out as if never interrupted)."""
 
     @property
     def wall_s(self) -> float:
@@ -299,26 +302,44 @@ class EvaluateRollouts(_Hook):
         self.workers = workers
 
     def __call__(self) -> None:
-        if self.every <= 0 or not self.state.due(self.every):
-            return
-        from maeact.evaluation import SELECTION_SEED_BASE, evaluate
+        if self.every > 0 and self.state.due(self.every):
+            self.rollout()
+
+    def redo_pending(self) -> None:
+        """The rollout a stop signal cut short at this step in an earlier launch (the restored weights: the same
+        episodes and figures as had it not been cut)."""
+        if self.state.pending_rollout == self.state.step:
+            log.info("step %d: redoing the selection rollout a stop signal cut short", self.state.step)
+            self.rollout()
+
+    def rollout(self) -> None:
+        """Roll out the policy as it is now; a stop signal between its episodes leaves it pending instead."""
+        from maeact.evaluation import SELECTION_SEED_BASE, EvaluationStopped, evaluate
 
         folder = self.out / "eval" / f"step_{self.state.step}"
         tmp = self.out / ".rollout_snapshot.pt"
+        self.state.pending_rollout = None
         try:
             with torch.random.fork_rng(devices=[]):
                 ckpt = self.snapshot(tmp)
-                report = evaluate(
-                    ckpt,
-                    episodes=self.episodes,
-                    seeds=1,
-                    seed_base=SELECTION_SEED_BASE,
-                    temporal_ensemble="on",
-                    max_steps=self.max_steps,
-                    workers=self.workers,
-                    out=folder,
-                    progress=False,
-                )
+                try:
+                    report = evaluate(
+                        ckpt,
+                        episodes=self.episodes,
+                        seeds=1,
+                        seed_base=SELECTION_SEED_BASE,
+                        temporal_ensemble="on",
+                        max_steps=self.max_steps,
+                        workers=self.workers,
+                        out=folder,
+                        progress=False,
+                        stop=lambda: self.state.stop_signal is not None,
+                    )
+                except EvaluationStopped as stopped:
+                    self.state.pending_rollout = self.state.step
+                    log.warning("step %d: selection rollout cut short by a stop signal after %d of %d episodes; "
+                                "the resumed run redoes it", self.state.step, stopped.done, stopped.total)  # fmt: skip
+                    return
             summary = {task: s["te"] for task, s in report["summary"].items()}
             metrics = {f"eval/success_{task}": s["success"]["mean"] for task, s in summary.items()}
             metrics |= {f"eval/episodes_{task}": float(s["episodes"]) for task, s in summary.items()}

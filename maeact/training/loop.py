@@ -100,6 +100,9 @@ class TrainingRun:
     ema: EMAWeights | None = None
     lock: RunFolderLock | None = None
     """Rank 0's hold on the run folder (`maeact.training.lock`), released by :meth:`close`."""
+    writer: CheckpointWriter | None = None
+    rollouts: EvaluateRollouts | None = None
+    """Rank 0's selection rollouts (``train.eval_every`` > 0); None elsewhere."""
 
     def close(self) -> None:
         if self.progress is not None:
@@ -136,6 +139,7 @@ class CheckpointWriter:
             **self.extra,
             "last_val_loss": run.state.last_val_loss,
             "best_success": run.state.best_success,
+            "pending_rollout": run.state.pending_rollout,
             "wall_s": run.state.wall_s,
             "wall_s_from_step": run.state.clock_from_step,
             "ema_updates": run.ema.updates if run.ema is not None else 0,
@@ -170,12 +174,19 @@ def train(recipe: RecipeConfig, *, progress: bool = True) -> Path:
     dist = DistContext.from_env(recipe.train.device)
     try:
         run = assemble(recipe, dist=dist, progress=progress)
+        state = run.state
         try:
-            if run.state.step >= run.state.steps:
-                log.info("%s is already at step %d/%d: nothing to do", run.out, run.state.step, run.state.steps)
-            else:
-                with stop_on_signals(run.state):
+            with stop_on_signals(state):
+                if state.pending_rollout is not None:
+                    _redo_pending_rollout(run)
+                if state.pending_rollout is not None:  # cut short again
+                    state.stopped_at = state.step
+                elif state.step >= state.steps:
+                    log.info("%s is already at step %d/%d: nothing to do", run.out, state.step, state.steps)
+                else:
                     run.trainer.train()
+            if state.pending_rollout is not None:  # the last step's rollout was cut short: not finished yet
+                state.stopped_at = state.step
         finally:
             run.close()
         if run.state.stopped_at is not None:
@@ -183,6 +194,17 @@ def train(recipe: RecipeConfig, *, progress: bool = True) -> Path:
         return run.out
     finally:
         dist.close()
+
+
+def _redo_pending_rollout(run: TrainingRun) -> None:
+    """Before training on: the selection rollout a stop signal cut short at the restored step (rank 0), then
+    ``last.pt`` again (a collective), so that it says the rollout is done, or still pending if cut short again."""
+    if run.rollouts is not None:
+        run.rollouts.redo_pending()
+    else:  # other ranks (rank 0 rolls out), or a resume with train.eval_every=0
+        run.state.pending_rollout = None
+    assert run.writer is not None
+    run.writer("last.pt")
 
 
 def set_determinism(on: bool, device: torch.device) -> None:
@@ -275,7 +297,7 @@ def _assemble(recipe: RecipeConfig, dist: DistContext, progress: bool) -> Traini
     run.feed, run.trainer = feed, trainer
     run.loggers = _make_loggers(recipe, out, dist, payload, state.step, extra) if dist.is_main else []
     loggers = run.loggers
-    writer = CheckpointWriter(run, extra)
+    writer = run.writer = CheckpointWriter(run, extra)
     StepCounter(state).register(trainer)
     if ema is not None:
         UpdateEMA(ema).register(trainer)
@@ -302,7 +324,7 @@ def _assemble(recipe: RecipeConfig, dist: DistContext, progress: bool) -> Traini
         weights=ema.applied if ema is not None else contextlib.nullcontext,
     ).register(trainer)
     if dist.is_main and cfg.eval_every > 0:  # before last.pt, so a resume point knows the latest best success
-        EvaluateRollouts(
+        run.rollouts = EvaluateRollouts(
             state,
             cfg.eval_every,
             writer.snapshot,
@@ -311,7 +333,8 @@ def _assemble(recipe: RecipeConfig, dist: DistContext, progress: bool) -> Traini
             max_steps=cfg.eval_max_steps,
             loggers=loggers,
             workers=cfg.num_threads or 1,  # the cores the run trains on, one rollout worker each
-        ).register(trainer)
+        )
+        run.rollouts.register(trainer)
     SaveCheckpoints(state, cfg.ckpt_every, writer).register(trainer)
     StopOnSignal(state, cfg.ckpt_every, writer, trainer, dist).register(trainer)  # last: after the step's save
 

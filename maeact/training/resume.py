@@ -103,6 +103,7 @@ def restore_run(run, payload: dict, generator: torch.Generator) -> None:
     state.best_val_loss = payload["best_val_loss"]
     state.last_val_loss = extra.get("last_val_loss")
     state.best_success = extra.get("best_success")
+    state.pending_rollout = extra.get("pending_rollout")
     if "wall_s" in extra:
         state.wall_s_before, state.clock_from_step = float(extra["wall_s"]), int(extra.get("wall_s_from_step", 0))
     else:  # a checkpoint written before runs kept a clock: it counts from here
