@@ -2,14 +2,18 @@
 
 from __future__ import annotations
 
+import contextlib
+import io
 import os
 import signal
 import subprocess
-import sys
 import time
 from pathlib import Path
 
+from .scripts import load_script
+
 ROOT = Path(__file__).resolve().parents[1]
+reuse_script = load_script("scripts/reuse_runs.py")
 
 
 def _row(tmp_path: Path, recipe: str = "study/act_unified_d256", **env: str) -> subprocess.CompletedProcess:
@@ -59,11 +63,12 @@ def _finished_run(root: Path, row: str, recipe: str, seed: int, *overrides: str)
 
 
 def _reuse(recipe: str, root: Path, into: Path, *more: str) -> subprocess.CompletedProcess:
-    script = [sys.executable, str(ROOT / "scripts/reuse_runs.py")]
-    return subprocess.run(
-        [*script, recipe, *more, str(root), "--into", str(into)],
-        capture_output=True, text=True, timeout=120, cwd=ROOT,
-    )  # fmt: skip
+    """scripts/reuse_runs.py's command line, run in this process (its torch import is paid once, not per call)."""
+    args = [recipe, *more, str(root), "--into", str(into)]
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        code = reuse_script.main(args)
+    return subprocess.CompletedProcess(args, code, out.getvalue(), err.getvalue())
 
 
 def test_reuse_links_only_runs_of_the_same_configuration(tmp_path):
