@@ -300,6 +300,10 @@ class EvaluateRollouts(_Hook):
         self.max_steps = max_steps
         self.loggers = list(loggers)
         self.workers = workers
+        # The evaluation code now, not at the first rollout hours later: a checkout changed under a long run
+        # (a merge between two rollouts) would be imported half-new beside the modules loaded at the start, and
+        # an import error would end the run. (Rollout worker processes still import from disk.)
+        import maeact.evaluation.driver  # noqa: F401
 
     def __call__(self) -> None:
         if self.every > 0 and self.state.due(self.every):
