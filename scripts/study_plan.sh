@@ -7,7 +7,7 @@
 #   bash scripts/study_plan.sh stop      # SIGTERM to all of it: every training writes last.pt at its step and stops
 #   bash scripts/study_plan.sh images    # the image variant: 120x160 episodes, then its rows (seed 0) as two queues
 #   bash scripts/study_plan.sh figures   # figures/study.md (with the verdict's row differences), curves, bars
-#   bash scripts/study_plan.sh status    # each queued row done / evaluating / started / queued, then `maeact status --active`
+#   bash scripts/study_plan.sh status    # each row done / evaluating / training / stopped / queued, then `maeact status --active`
 #
 # Done so far (results/cpu-study-2/README.md): the D 256 core rows, 3 training seeds each; the teacher-selection
 # screen; the 12000-step rows of unified ACT, MAE-ACT U+K+H and separate ACT, 3 seeds each, every last.pt
@@ -137,17 +137,23 @@ if [ "${1:-}" = images ]; then  # recipes/_base/study_images.yaml: where its epi
   figures
   exit 0
 fi
-if [ "${1:-}" = status ]; then  # each queue's rows: done, evaluating, started (training) or queued
+if [ "${1:-}" = status ]; then  # each queue's rows: done, evaluating, training, stopped or queued
   OUT=${OUT:-results/cpu-study-2}; RUNS=${RUNS:-runs/cpu-study-2}  # as scripts/study_row.sh
   JOURNAL=episodes.journal.jsonl  # maeact/evaluation/progress.py's JOURNAL_NAME
-  row_state() {  # row_state <recipe> <seed> [overrides]
-    local name=${1#*/} run dest
+  held() { [ -e "$1" ] && ! flock -n "$1" true 2> /dev/null; }  # a live process holds its lock
+  row_state() {  # row_state <recipe> <seed> [overrides]; the locks tell a live row from a stopped one
+    local name=${1#*/} run dest folder
     run="$RUNS/$name/seed$2"; dest="$OUT/$name/seed$2"
-    # an episode journal without its eval.json: an evaluation under way (or interrupted: the next run resumes it)
-    if { [ -f "$run/eval/$JOURNAL" ] && [ ! -f "$run/eval/eval.json" ]; } \
-      || { [ -f "$run/eval_last/$JOURNAL" ] && [ ! -f "$run/eval_last/eval.json" ]; }; then echo "evaluating $1 $2"
-    elif [ -f "$dest/eval.json" ] && [ -f "$dest/timing.txt" ]; then echo "done       $1 $2"  # study_row.sh's test
-    elif [ -d "$run" ]; then echo "started    $1 $2"
+    for folder in "$run/eval" "$run/eval_last"; do  # an episode journal without its eval.json
+      if [ -f "$folder/$JOURNAL" ] && [ ! -f "$folder/eval.json" ]; then
+        if held "$folder"; then echo "evaluating $1 $2"  # `maeact eval` locks its --out folder
+        else echo "stopped    $1 $2  (evaluation interrupted: resumed from its journal when its queue reaches it)"; fi
+        return
+      fi
+    done
+    if [ -f "$dest/eval.json" ] && [ -f "$dest/timing.txt" ]; then echo "done       $1 $2"  # study_row.sh's test
+    elif held "$run/.lock"; then echo "training   $1 $2"  # `maeact train` locks its run folder
+    elif [ -d "$run" ]; then echo "stopped    $1 $2  (not training now: resumed from last.pt when its queue reaches it)"
     else echo "queued     $1 $2"; fi
   }
   for queue in A B; do

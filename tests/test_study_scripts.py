@@ -105,43 +105,59 @@ def test_a_reused_row_is_done_and_force_refuses_to_write_through_the_link(tmp_pa
     ]  # fmt: skip
 
 
-STATES = ("done", "evaluating", "started", "queued")
+STATES = ("done", "evaluating", "training", "stopped", "queued")
 
 
-def test_the_plan_says_which_rows_are_done_evaluating_started_or_queued(tmp_path):
-    """`scripts/study_plan.sh status`: results in OUT (eval.json and timing.txt, study_row.sh's test) mean done, an
-    episode journal without its eval.json evaluating (the last.pt evaluation after the copy too), a run folder
-    started (selection rollouts' folders under eval/ included), else queued."""
-    _commit_results(tmp_path / "results/act_unified_images/seed0")
-    (tmp_path / "runs/mae_act_ukh_images/seed0/eval/step_2000").mkdir(parents=True)  # training, rollouts done
-    evaluating = tmp_path / "runs/act_separate_transfer_cube_images/seed0"
-    (evaluating / "eval").mkdir(parents=True)
-    (evaluating / "eval/episodes.journal.jsonl").write_text("{}\n")
-    # eval.json copied, last.pt still being evaluated
-    _commit_results(tmp_path / "results/act_separate_insertion_images/seed0")
-    (tmp_path / "runs/act_separate_insertion_images/seed0/eval_last").mkdir(parents=True)
-    (tmp_path / "runs/act_separate_insertion_images/seed0/eval_last/episodes.journal.jsonl").write_text("{}\n")
-    copied_only = tmp_path / "results/mae_act_ukh_d256_presence_long/seed2"  # no timing.txt: not finished
+def test_the_plan_says_which_rows_are_done_evaluating_training_stopped_or_queued(tmp_path):
+    """`scripts/study_plan.sh status`: results in OUT (eval.json and timing.txt, study_row.sh's test) mean done; an
+    episode journal without its eval.json evaluating while `maeact eval` holds the folder's lock (the last.pt
+    evaluation after the copy too), stopped otherwise; a run folder whose lock `maeact train` holds training
+    (selection rollouts' folders under eval/ included), stopped otherwise (a row that died: the queue moved on);
+    else queued."""
+    runs, results = tmp_path / "runs", tmp_path / "results"
+    _commit_results(results / "act_unified_images/seed0")
+    training = runs / "mae_act_ukh_images/seed0"
+    (training / "eval/step_2000").mkdir(parents=True)  # selection rollouts done, still training
+    (training / ".lock").write_text("1\n")
+    (runs / "act_unified_h_d256_long/seed0").mkdir(parents=True)  # no one holds it: stopped
+    evaluating = runs / "act_separate_transfer_cube_images/seed0/eval"
+    evaluating.mkdir(parents=True)
+    (evaluating / "episodes.journal.jsonl").write_text("{}\n")
+    _commit_results(results / "act_separate_insertion_images/seed0")  # eval.json copied, last.pt evaluated...
+    interrupted = runs / "act_separate_insertion_images/seed0/eval_last"
+    interrupted.mkdir(parents=True)
+    (interrupted / "episodes.journal.jsonl").write_text("{}\n")  # ...by nobody: interrupted
+    copied_only = results / "mae_act_ukh_d256_presence_long/seed2"  # no timing.txt: not finished
     copied_only.mkdir(parents=True)
     (copied_only / "eval.json").write_text("{}")
-    proc = subprocess.run(
-        ["bash", str(ROOT / "scripts/study_plan.sh"), "status"],
-        env={**os.environ, "OUT": str(tmp_path / "results"), "RUNS": str(tmp_path / "runs")},
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
+    holders = [subprocess.Popen(["flock", str(path), "sleep", "60"]) for path in (training / ".lock", evaluating)]
+    try:
+        for path in (training / ".lock", evaluating):
+            while subprocess.run(["flock", "-n", str(path), "true"]).returncode == 0:
+                time.sleep(0.05)
+        proc = subprocess.run(
+            ["bash", str(ROOT / "scripts/study_plan.sh"), "status"],
+            env={**os.environ, "OUT": str(results), "RUNS": str(runs)},
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
+    finally:
+        for holder in holders:
+            holder.kill()
+            holder.wait()
     assert proc.returncode == 0, proc.stderr
     lines = [line.split() for line in proc.stdout.splitlines()]
-    states = {(w[1], w[2]): w[0] for w in lines if len(w) == 3 and w[0] in STATES}
+    states = {(w[1], w[2]): w[0] for w in lines if len(w) >= 3 and w[0] in STATES}
     assert states[("study/act_unified_images", "0")] == "done"
-    assert states[("study/mae_act_ukh_images", "0")] == "started"
+    assert states[("study/mae_act_ukh_images", "0")] == "training"
+    assert states[("study/act_unified_h_d256_long", "0")] == "stopped"
     assert states[("study/act_separate_transfer_cube_images", "0")] == "evaluating"
-    assert states[("study/act_separate_insertion_images", "0")] == "evaluating"
+    assert states[("study/act_separate_insertion_images", "0")] == "stopped"
     assert states[("study/mae_act_ukh_d256_presence_long", "2")] == "queued"
-    assert states[("study/act_unified_h_d256_long", "0")] == "queued"
     assert proc.stdout.splitlines()[:1] == ["queue A:"] and "queue B:" in proc.stdout
-    assert f"{tmp_path / 'runs'}: no active runs" in proc.stdout  # then `maeact status --active` of RUNS
+    assert "resumed from its journal when its queue reaches it" in proc.stdout
+    assert f"{runs}: no active runs" in proc.stdout  # then `maeact status --active` of RUNS (none is real)
 
 
 def _plan(logs: Path, *args: str) -> subprocess.CompletedProcess:
