@@ -3,7 +3,9 @@
 A study row trains for hours and evaluates for hours more, across sessions; this reads what the runs already write
 (``config.yaml``, the metrics CSVs, the evaluations' ``eval.json`` or episode journal) and says, per run, how far
 training is, how fast it goes now and when it will end, the selection rollouts' curve, and each evaluation's result or
-progress. It loads no checkpoint (an image row's is ~250 MB), so it is instant on a machine busy training.
+progress. It loads no checkpoint (an image row's is ~250 MB), so it is instant on a machine busy training. Whether a
+process still trains or evaluates comes from the locks they hold (`maeact.training.lock`, the evaluation folder's),
+so a run that died reads as stopped at once, not as active until its files age.
 """
 
 from __future__ import annotations
@@ -18,8 +20,11 @@ from pathlib import Path
 
 from omegaconf import OmegaConf
 
+from maeact.data.atomic import lock_held
 from maeact.evaluation.progress import JOURNAL_NAME, JournalProgress, journal_progress
 
+RUN_LOCK = ".lock"
+"""`maeact.training.lock.LOCK_NAME`, named here because importing the training package would load torch."""
 ACTIVE_S = 15 * 60
 """A run whose files changed this recently counts as active (an image row's selection rollouts write nothing to
 the training curves for ~7 minutes)."""
@@ -32,6 +37,8 @@ class Evaluation:
     folder: str
     report: dict | None = None
     progress: JournalProgress | None = None
+    running: bool = False
+    """A process holds the folder's lock: the journal grows (else it was interrupted and a rerun resumes it)."""
 
 
 @dataclass(frozen=True)
@@ -59,6 +66,15 @@ class RunStatus:
     evaluations: list[Evaluation] = field(default_factory=list)
     updated: float = 0.0
     """Unix time of the newest file training or evaluation wrote."""
+    training: bool | None = None
+    """A process holds the run's ``.lock`` (None: the run has none, being older than the lock)."""
+
+    @property
+    def live(self) -> bool | None:
+        """A process trains or evaluates in the folder now (None: unknown, the run predates the locks)."""
+        if self.training or any(e.running for e in self.evaluations):
+            return True
+        return None if self.training is None else False
 
     @property
     def trained(self) -> bool:
@@ -73,7 +89,8 @@ class RunStatus:
         return (self.steps - self.step) * self.s_per_step + rollouts * (self.selection_s or 0.0)
 
     def active(self, now: float | None = None) -> bool:
-        return (now if now is not None else time.time()) - self.updated < ACTIVE_S
+        """Something runs in it, or its files changed in the last :data:`ACTIVE_S` (a run that just died too)."""
+        return bool(self.live) or (now if now is not None else time.time()) - self.updated < ACTIVE_S
 
 
 def find_runs(root: str | Path) -> list[Path]:
@@ -125,6 +142,7 @@ def run_status(folder: str | Path) -> RunStatus:
         selection_episodes=int(episodes[-1]) if episodes else None,
         evaluations=evaluations,
         updated=max((p.stat().st_mtime for p in written), default=0.0),
+        training=lock_held(folder / RUN_LOCK) if (folder / RUN_LOCK).exists() else None,
     )
 
 
@@ -165,7 +183,7 @@ def _evaluation(folder: Path) -> Evaluation | None:
         except json.JSONDecodeError:
             return Evaluation(folder.name)  # neither a report nor a journal: said so, not hidden
     progress = journal_progress(folder)
-    return Evaluation(folder.name, progress=progress) if progress is not None else None
+    return Evaluation(folder.name, progress=progress, running=lock_held(folder)) if progress is not None else None
 
 
 # -- formatting -------------------------------------------------------------------------------------------------
@@ -180,10 +198,15 @@ def format_status(status: RunStatus, root: Path | None = None, now: float | None
     """A few lines per run: its state, training, selection, each evaluation."""
     now = now if now is not None else time.time()
     label = status.folder.relative_to(root) if root is not None and status.folder != root else status.folder
-    age, active = duration(max(now - status.updated, 0.0)), status.active(now)
-    state = f"active, updated {age} ago" if active else f"idle {age}"
+    age, live = duration(max(now - status.updated, 0.0)), status.live
+    if live:
+        state = f"{'training' if status.training else 'evaluating'}, updated {age} ago"
+    elif live is False:
+        state = f"not running, updated {age} ago"
+    else:  # no lock to ask: its files' age is all there is
+        state = f"active, updated {age} ago" if status.active(now) else f"idle {age}"
     lines = [f"{label}  ({status.name}, seed {status.seed}; {state})"]
-    lines.append(f"  train      {_train_line(status, active)}")
+    lines.append(f"  train      {_train_line(status, bool(status.training) or (live is None and status.active(now)))}")
     if status.selection:
         (last_step, last), (best_step, best) = status.selection[-1], max(status.selection, key=lambda r: (r[1], r[0]))
         episodes = f", {status.selection_episodes} episodes a task" if status.selection_episodes else ""
@@ -195,13 +218,13 @@ def format_status(status: RunStatus, root: Path | None = None, now: float | None
     return "\n".join(lines)
 
 
-def _train_line(s: RunStatus, active: bool) -> str:
+def _train_line(s: RunStatus, training: bool) -> str:
     if s.step is None:
         return f"no step logged yet (of {s.steps})"
     val = f"; best val loss {s.best_val:.4f}" if s.best_val is not None else ""
     if s.trained:
         return f"done: {s.steps} steps{val}"
-    if not active:  # its pace was another launch's; resuming (resume=true) continues from last.pt
+    if not training:  # its pace was another launch's; resuming (resume=true) continues from last.pt
         return f"stopped at step {s.step} / {s.steps}{val}"
     rate = f", {s.s_per_step:.2f} s a step" if s.s_per_step else ""
     rollout = f" + {duration(s.selection_s)} a selection rollout" if s.selection_s else ""
@@ -228,4 +251,6 @@ def _evaluation_line(e: Evaluation) -> str:
     total = f" / {p.total}" if p.total is not None else ""
     rate = f", {p.s_per_episode:.1f} s an episode" if p.s_per_episode is not None else ""
     left = f", ~{duration(p.eta_s)} left" if p.eta_s is not None else ""
+    if not e.running:
+        return f"interrupted at {p.done}{total} episodes{rate}: rerun the evaluation, it resumes from its journal"
     return f"running: {p.done}{total} episodes{rate}{left}"

@@ -15,9 +15,10 @@ import pytest
 from maeact.checkpoint import read_checkpoint
 from maeact.config import load_recipe
 from maeact.evaluation import SELECTION_SEED_BASE, EpisodeJob, checkpoint_hash, evaluate, run_episode
-from maeact.evaluation.journal import EpisodeJournal, job_key
-from maeact.status import RunStatus, find_runs, format_status, run_status, step_times
+from maeact.evaluation.journal import EpisodeJournal, exclusive_folder, job_key
+from maeact.status import RUN_LOCK, RunStatus, find_runs, format_status, run_status, step_times
 from maeact.training import train
+from maeact.training.lock import LOCK_NAME, RunFolderLock
 
 from .conftest import TINY_MAE_ACT
 
@@ -56,17 +57,39 @@ def test_status_reads_training_selection_and_evaluations(runs):
     assert status.s_per_step > 0 and status.active()
     evaluations = {e.folder: e for e in status.evaluations}
     assert sorted(evaluations) == ["eval", "eval_last"]  # eval/step_<n>: the selection rollouts, not evaluations
-    running = evaluations["eval"].progress
-    assert (running.done, running.total) == (2, 3) and running.eta_s == pytest.approx(running.s_per_episode)
+    half = evaluations["eval"].progress
+    assert (half.done, half.total) == (2, 3) and half.eta_s == pytest.approx(half.s_per_episode)
     report = evaluations["eval_last"].report
     text = format_status(status, runs)
-    assert text.startswith("row/seed0  (mini/mae_act_ukh, seed 0; active")
-    assert "done: 4 steps; best val loss" in text and "running: 2 / 3 episodes" in text
+    assert text.startswith("row/seed0  (mini/mae_act_ukh, seed 0; not running, updated")  # no process holds it
+    assert "done: 4 steps; best val loss" in text
+    assert "eval       interrupted at 2 / 3 episodes" in text and "it resumes from its journal" in text
     cube = report["summary"]["transfer_cube"]["te"]["success"]["mean"]
     assert f"last.pt (step 4): transfer_cube {cube:.2f}" in text and "(TE; 1 episodes)" in text
     rollout = json.loads((folder / "eval" / "step_4" / "eval.json").read_text())["summary"]  # the latest one
     tasks = ", ".join(f"{t} {rollout[t]['te']['success']['mean']:.2f}" for t in ("insertion", "transfer_cube"))
     assert f"at step 4 ({tasks}); best" in text
+
+
+def test_status_asks_the_locks_whether_a_process_trains_or_evaluates(runs):
+    """The locks `maeact train` and `maeact eval` hold (taken here as they take them) tell a live run from a dead
+    one at once; a run's files only age."""
+    [folder] = find_runs(runs)
+    assert RUN_LOCK == LOCK_NAME  # status names it without importing the training package (torch)
+    assert run_status(folder).live is False
+    with exclusive_folder(folder / "eval"):  # what a running `maeact eval --out <run>/eval` holds
+        status = run_status(folder)
+        assert status.live and not status.training
+        text = format_status(status, runs)
+        assert "; evaluating, updated" in text and "eval       running: 2 / 3 episodes" in text
+    lock = RunFolderLock(folder).acquire()  # what a running `maeact train` holds
+    try:
+        status = run_status(folder)
+        assert status.training and status.live
+        assert "; training, updated" in format_status(status, runs)
+    finally:
+        lock.release()
+    assert run_status(folder).training is False
 
 
 def test_status_survives_torn_metrics_and_names_a_broken_report(runs, tmp_path):
@@ -76,9 +99,12 @@ def test_status_survives_torn_metrics_and_names_a_broken_report(runs, tmp_path):
     with open(copy / "metrics" / "scalars" / "train" / "total_loss.csv", "a") as f:
         f.write("5,0.1\n6")  # one more logged step, then a line torn before its value
     (copy / "eval_last" / "eval.json").write_text('{"summary": ')
+    (copy / RUN_LOCK).unlink()  # as a run from before the lock: only its files' age is known
     status = run_status(copy)
     assert status.step == 5 and {e.folder for e in status.evaluations} == {"eval", "eval_last"}
-    assert "eval_last  eval.json is not valid JSON" in format_status(status, tmp_path / "runs")
+    assert status.training is None and status.live is None
+    text = format_status(status, tmp_path / "runs")
+    assert "eval_last  eval.json is not valid JSON" in text and "; active, updated" in text
     broken = tmp_path / "runs" / "broken"
     shutil.copytree(copy, broken)
     (broken / "config.yaml").write_text("train: [unclosed")
@@ -129,4 +155,4 @@ def test_status_command_needs_no_torch_and_names_a_missing_folder(runs):
         quiet.returncode == 0
         and quiet.stdout.strip() == f"{runs}: no active runs (a run folder holds config.yaml and last.pt)"
     )
-    assert "idle 1 h 00 min" in format_status(run_status(runs / "row" / "seed0"), runs)
+    assert "not running, updated 1 h 00 min ago" in format_status(run_status(runs / "row" / "seed0"), runs)

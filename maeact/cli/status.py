@@ -15,7 +15,8 @@ def add_status(sub) -> None:
     )
     p.add_argument("roots", nargs="*", type=Path, default=[Path("runs")], help="run folders or folders of runs "
                    "(default: runs)")  # fmt: skip
-    p.add_argument("--active", action="store_true", help="only runs whose files changed in the last 15 minutes")
+    in_use = "only runs a process trains or evaluates in, or whose files changed in the last 15 minutes"
+    p.add_argument("--active", action="store_true", help=in_use)
     p.set_defaults(func=_run_status)
 
 

@@ -68,3 +68,17 @@ def try_exclusive_lock(fd: int) -> bool:
     except BlockingIOError:
         return False
     return True
+
+
+def lock_held(path: str | Path) -> bool:
+    """Whether a process holds an exclusive lock on ``path`` (a file or a folder) as :func:`try_exclusive_lock`
+    takes them: a run's ``.lock`` while it trains, an evaluation's ``--out`` folder while it evaluates. False when
+    the path does not exist. The probe holds the lock for an instant."""
+    try:
+        fd = os.open(path, os.O_RDONLY)
+    except (FileNotFoundError, NotADirectoryError):
+        return False
+    try:
+        return not try_exclusive_lock(fd)
+    finally:
+        os.close(fd)  # frees the probe's lock
