@@ -160,6 +160,27 @@ def test_the_plan_says_which_rows_are_done_evaluating_training_stopped_or_queued
     assert f"{runs}: no active runs" in proc.stdout  # then `maeact status --active` of RUNS (none is real)
 
 
+def test_a_queue_goes_on_past_a_failed_row_and_stops_at_a_stopped_one(tmp_path):
+    """`scripts/study_queue.sh`: a row that fails is reported and the next one runs; a row stopped by a signal
+    (its training got SIGTERM: last.pt written) stops the queue instead of starting the next row. The rows here
+    are a stand-in that records its call and exits as told (ROW=)."""
+    calls = tmp_path / "calls.txt"
+    row = tmp_path / "row.sh"
+    row.write_text(f'echo "$1 $2" >> {calls}\ncase $1 in fail) exit 1 ;; stop) exit 143 ;; esac\n')
+
+    def queue(*items: str) -> subprocess.CompletedProcess:
+        calls.write_text("")
+        return subprocess.run(["bash", str(ROOT / "scripts/study_queue.sh"), *items], capture_output=True, text=True,
+                              env={**os.environ, "ROW": str(row)}, timeout=60)  # fmt: skip
+
+    went_on = queue("ok 0", "fail 0", "ok 1")
+    assert went_on.returncode == 0 and calls.read_text().split("\n")[:3] == ["ok 0", "fail 0", "ok 1"]
+    assert "FAILED: fail 0 (exit 1)" in went_on.stdout
+    stopped = queue("ok 0", "stop 0", "ok 1")
+    assert stopped.returncode == 143 and calls.read_text().split("\n")[:3] == ["ok 0", "stop 0", ""]
+    assert "STOPPED: stop 0 (exit 143, a signal); the queue stops here" in stopped.stdout
+
+
 def _plan(logs: Path, *args: str) -> subprocess.CompletedProcess:
     return subprocess.run(["bash", str(ROOT / "scripts/study_plan.sh"), *args], env={**os.environ, "LOGS": str(logs)},
                           capture_output=True, text=True, timeout=120)  # fmt: skip
