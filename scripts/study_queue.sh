@@ -2,9 +2,11 @@
 # Run study rows one after another (one job): bash scripts/study_queue.sh "<recipe> <seed>" ... [collect-images]
 # Start two queues side by side on a 2-core machine (each job uses one core). The item `collect-images` collects
 # the image rows' episodes (scripts/collect_images.sh: locked, so both queues may name it; the later one waits).
-# A row that fails is reported (FAILED) and the queue goes on; a row stopped by SIGTERM or Ctrl-C (exit 143 / 130:
-# `kill -TERM <its training>` writes last.pt and stops it) stops the queue too, rather than start the next row.
-# ROW (default scripts/study_row.sh) is the command a row runs.
+# A row that fails is run once more (it resumes from last.pt and its evaluation's journal: a transient failure,
+# such as a checkout changed under a running row, costs a few steps, not the row), then reported (FAILED) and the
+# queue goes on. A row stopped by SIGTERM or Ctrl-C (exit 143 / 130: `kill -TERM <its training>` writes last.pt
+# and stops it) stops the queue too, rather than start the next row. ROW (default scripts/study_row.sh) is the
+# command a row runs.
 cd "$(dirname "$0")/.."
 ROW=${ROW:-scripts/study_row.sh}
 for item in "$@"; do
@@ -12,13 +14,16 @@ for item in "$@"; do
     bash scripts/collect_images.sh || echo "FAILED: $item"
     continue
   fi
-  # shellcheck disable=SC2086
-  bash "$ROW" $item
-  status=$?
-  if [ "$status" = 130 ] || [ "$status" = 143 ]; then
-    echo "STOPPED: $item (exit $status, a signal); the queue stops here: rerun it to resume"
-    exit "$status"
-  elif [ "$status" != 0 ]; then
-    echo "FAILED: $item (exit $status)"
-  fi
+  for attempt in 1 2; do
+    # shellcheck disable=SC2086
+    bash "$ROW" $item
+    status=$?
+    if [ "$status" = 130 ] || [ "$status" = 143 ]; then
+      echo "STOPPED: $item (exit $status, a signal); the queue stops here: rerun it to resume"
+      exit "$status"
+    fi
+    [ "$status" = 0 ] && break
+    if [ "$attempt" = 1 ]; then echo "FAILED: $item (exit $status); running it once more (it resumes)"
+    else echo "FAILED: $item (exit $status, twice); the queue goes on"; fi
+  done
 done

@@ -160,22 +160,27 @@ def test_the_plan_says_which_rows_are_done_evaluating_training_stopped_or_queued
     assert f"{runs}: no active runs" in proc.stdout  # then `maeact status --active` of RUNS (none is real)
 
 
-def test_a_queue_goes_on_past_a_failed_row_and_stops_at_a_stopped_one(tmp_path):
-    """`scripts/study_queue.sh`: a row that fails is reported and the next one runs; a row stopped by a signal
-    (its training got SIGTERM: last.pt written) stops the queue instead of starting the next row. The rows here
-    are a stand-in that records its call and exits as told (ROW=)."""
+def test_a_queue_retries_a_failed_row_once_goes_on_and_stops_at_a_stopped_one(tmp_path):
+    """`scripts/study_queue.sh`: a row that fails runs once more (a transient failure then costs nothing), is
+    reported if it fails again, and the next one runs; a row stopped by a signal (its training got SIGTERM:
+    last.pt written) stops the queue instead of starting the next row. The rows here are a stand-in that records
+    its call and exits as told (ROW=); "flaky" fails on its first call only."""
     calls = tmp_path / "calls.txt"
     row = tmp_path / "row.sh"
-    row.write_text(f'echo "$1 $2" >> {calls}\ncase $1 in fail) exit 1 ;; stop) exit 143 ;; esac\n')
+    flaky = f'[ "$(grep -c flaky {calls})" -gt 1 ] || exit 1'  # fails while this is its first call
+    row.write_text(f'echo "$1 $2" >> {calls}\ncase $1 in fail) exit 1 ;; stop) exit 143 ;; flaky) {flaky} ;; esac\n')
 
     def queue(*items: str) -> subprocess.CompletedProcess:
         calls.write_text("")
         return subprocess.run(["bash", str(ROOT / "scripts/study_queue.sh"), *items], capture_output=True, text=True,
                               env={**os.environ, "ROW": str(row)}, timeout=60)  # fmt: skip
 
-    went_on = queue("ok 0", "fail 0", "ok 1")
-    assert went_on.returncode == 0 and calls.read_text().split("\n")[:3] == ["ok 0", "fail 0", "ok 1"]
-    assert "FAILED: fail 0 (exit 1)" in went_on.stdout
+    went_on = queue("ok 0", "fail 0", "flaky 0", "ok 1")
+    assert went_on.returncode == 0
+    assert calls.read_text().splitlines() == ["ok 0", "fail 0", "fail 0", "flaky 0", "flaky 0", "ok 1"]
+    assert "FAILED: fail 0 (exit 1, twice); the queue goes on" in went_on.stdout
+    assert "FAILED: flaky 0 (exit 1); running it once more" in went_on.stdout
+    assert "flaky 0 (exit 1, twice)" not in went_on.stdout
     stopped = queue("ok 0", "stop 0", "ok 1")
     assert stopped.returncode == 143 and calls.read_text().split("\n")[:3] == ["ok 0", "stop 0", ""]
     assert "STOPPED: stop 0 (exit 143, a signal); the queue stops here" in stopped.stdout
