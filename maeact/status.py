@@ -206,7 +206,8 @@ def format_status(status: RunStatus, root: Path | None = None, now: float | None
     else:  # no lock to ask: its files' age is all there is
         state = f"active, updated {age} ago" if status.active(now) else f"idle {age}"
     lines = [f"{label}  ({status.name}, seed {status.seed}; {state})"]
-    lines.append(f"  train      {_train_line(status, bool(status.training) or (live is None and status.active(now)))}")
+    training = status.training if status.training is not None else status.active(now)  # no lock: files' age
+    lines.append(f"  train      {_train_line(status, training)}")
     if status.selection:
         (last_step, last), (best_step, best) = status.selection[-1], max(status.selection, key=lambda r: (r[1], r[0]))
         episodes = f", {status.selection_episodes} episodes a task" if status.selection_episodes else ""

@@ -30,17 +30,20 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 LOGS=${LOGS:-logs}  # the queues' logs, the plan lock and its process group (tests point it elsewhere)
 export ALSO_LAST=1
+ALREADY_RUNNING="the study plan is already running (bash scripts/study_plan.sh status shows it)"
+held() { [ -e "$1" ] && ! flock -n "$1" true 2> /dev/null; }  # a live process holds the lock on this file or folder
 hold_plan_lock() {  # one running plan: a second `run` or `images` would start every row's training twice
   mkdir -p "$LOGS"
   exec 8> "$LOGS/.study_plan.lock"  # inherited by the queues and their jobs: held while any of them runs
-  flock -n 8 || { echo "the study plan is already running (bash scripts/study_plan.sh status shows it)" >&2; exit 2; }
+  flock -n 8 || { echo "$ALREADY_RUNNING" >&2; exit 2; }
   # `stop` signals the plan's process group, so it is recorded only when the plan leads one (as `start` makes it;
   # a plain `... &` from a script shares its caller's group, which `stop` must not kill)
   if [ "$(ps -o pgid= -p $$ | tr -d ' ')" = "$$" ]; then echo $$ > "$LOGS/.study_plan.pid"; else rm -f "$LOGS/.study_plan.pid"; fi
 }
-plan_running() { mkdir -p "$LOGS"; ! flock -n "$LOGS/.study_plan.lock" true; }
+plan_running() { held "$LOGS/.study_plan.lock"; }
 if [ "${1:-}" = start ]; then  # earlier logs are kept as .prev<N>, N the first number no log has yet
-  plan_running && { echo "the study plan is already running (bash scripts/study_plan.sh status shows it)" >&2; exit 2; }
+  plan_running && { echo "$ALREADY_RUNNING" >&2; exit 2; }
+  mkdir -p "$LOGS"
   n=1
   while compgen -G "$LOGS/study_plan_*.log.prev$n" > /dev/null || { [ "$n" = 1 ] && compgen -G "$LOGS/study_plan_*.log.prev" > /dev/null; }; do
     n=$((n + 1))
@@ -140,7 +143,6 @@ fi
 if [ "${1:-}" = status ]; then  # each queue's rows: done, evaluating, training, stopped or queued
   OUT=${OUT:-results/cpu-study-2}; RUNS=${RUNS:-runs/cpu-study-2}  # as scripts/study_row.sh
   JOURNAL=episodes.journal.jsonl  # maeact/evaluation/progress.py's JOURNAL_NAME
-  held() { [ -e "$1" ] && ! flock -n "$1" true 2> /dev/null; }  # a live process holds its lock
   row_state() {  # row_state <recipe> <seed> [overrides]; the locks tell a live row from a stopped one
     local name=${1#*/} run dest folder
     run="$RUNS/$name/seed$2"; dest="$OUT/$name/seed$2"

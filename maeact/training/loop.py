@@ -179,13 +179,12 @@ def train(recipe: RecipeConfig, *, progress: bool = True) -> Path:
             with stop_on_signals(state):
                 if state.pending_rollout is not None:
                     _redo_pending_rollout(run)
-                if state.pending_rollout is not None:  # cut short again
-                    state.stopped_at = state.step
-                elif state.step >= state.steps:
-                    log.info("%s is already at step %d/%d: nothing to do", run.out, state.step, state.steps)
-                else:
-                    run.trainer.train()
-            if state.pending_rollout is not None:  # the last step's rollout was cut short: not finished yet
+                if state.pending_rollout is None:  # (a redo cut short again trains no further)
+                    if state.step >= state.steps:
+                        log.info("%s is already at step %d/%d: nothing to do", run.out, state.step, state.steps)
+                    else:
+                        run.trainer.train()
+            if state.pending_rollout is not None:  # a rollout (the redo, or the last step's) was cut short
                 state.stopped_at = state.step
         finally:
             run.close()
