@@ -14,8 +14,9 @@
 # EVAL_EPISODES (per evaluation seed, 50; 2 seeds), EVAL_EVERY (selection rollouts, 500), OUT
 # (results/fastpath), RUNS (runs/fastpath), DATA (data/images: top-camera episodes, kept apart from the
 # state-only data/ of the studies), IMAGE_SIZE (collection, 480x640), MAX_STEPS (episode length of every
-# rollout, default the task's 400). Resumable: rerun to continue (collection, training and evaluation skip
-# what is done). A smoke run of the whole script in a few minutes:
+# rollout, default the task's 400), SHADOWS (1: the reference's lighting; 0 renders without shadows, as the second
+# study's image episodes, which DATA=data/images_120x160 IMAGE_SIZE=120x160 SHADOWS=0 reuses). Resumable: rerun
+# to continue (collection, training and evaluation skip what is done). A smoke run of the whole script in a few minutes:
 #   EPISODES=2 STEPS=4 EVAL_EPISODES=1 EVAL_EVERY=2 IMAGE_SIZE=48x64 MAX_STEPS=8 OUT=/tmp/fp RUNS=/tmp/fp/runs \
 #     DATA=/tmp/fp/data bash scripts/fastpath_equivalence.sh
 set -euo pipefail
@@ -37,6 +38,8 @@ RUNS=${RUNS:-runs/fastpath}
 DATA=${DATA:-data/images}
 IMAGE_SIZE=${IMAGE_SIZE:-480x640}
 MAX_STEPS=${MAX_STEPS:-}
+SHADOWS=${SHADOWS:-1}
+collect_flags=(); [ "$SHADOWS" = 0 ] && collect_flags=(--no-shadows)
 train_steps=(); eval_steps=()
 if [ -n "$MAX_STEPS" ]; then train_steps=(train.eval_max_steps="$MAX_STEPS"); eval_steps=(--max-steps "$MAX_STEPS"); fi
 RECIPE=mini/act_separate_transfer_cube_images
@@ -45,7 +48,8 @@ log() { echo "[$(date +%H:%M:%S)] $*" | tee -a "$OUT/timing.txt"; }
 
 folder="$DATA/sim_transfer_cube_scripted"
 log "collect $EPISODES episodes into $folder (skips those already there)"
-$BIN/maeact collect --task transfer_cube --episodes "$EPISODES" --out "$folder" --image-size "$IMAGE_SIZE"
+$BIN/maeact collect --task transfer_cube --episodes "$EPISODES" --out "$folder" --image-size "$IMAGE_SIZE" \
+  "${collect_flags[@]}"
 
 train_and_eval() {  # <name> "<eval flags>" [train overrides...]
   local name=$1 eval_flags=$2; shift 2

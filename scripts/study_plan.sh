@@ -79,7 +79,8 @@ native_bf16="from maeact.fastpath import cpu_has_native_bf16 as n; print(str(n()
 D128_AMP=train.amp=auto  # `status` and `figures` name rows by recipe and seed only (no torch import)
 case "${1:-}" in status | figures) ;; *) D128_AMP=train.amp=$(.venv/bin/python -c "$native_bf16") ;; esac
 # The image variant (seed 0), each queue's separate row first: a unified row needs both tasks' episodes, which
-# `collect-images` (scripts/collect_images.sh, locked) collects for both queues before either queue's first row.
+# `collect-images` (scripts/collect_images.sh, locked) collects for both queues before either queue's first row;
+# `collect-state` (scripts/collect_state.sh) likewise the state-only episodes, before the state rows still to run.
 IMAGES_A=("study/act_separate_insertion_images 0" "study/act_unified_images 0")
 IMAGES_B=("study/act_separate_transfer_cube_images 0" "study/mae_act_ukh_images 0")
 QUEUE_A=(
@@ -92,6 +93,7 @@ QUEUE_A=(
   "study/mae_act_ukh_d256_pcgrad 0"                                                       # H3 for MAE-ACT
   "study/mae_act_ukh_d256_presence_long 1"                                          # H4 x H2 (seed 0: queue B)
   collect-images "${IMAGES_A[@]}"      # the image variant (seed 0) on both cores once presence seeds 0-1 are done
+  collect-state                             # the state-only episodes, which a fresh machine lacks
   "study/mae_act_ukh_d256_presence_long 2"  # H4 x H2's third seed, after the image rows (which the issue asks
 )                                          # for; this seed replicates a lever the verdict does not rest on)
 QUEUE_B=(
@@ -101,7 +103,7 @@ QUEUE_B=(
   "study/act_unified_d128 2 $D128_AMP" "study/mae_act_ukh_d128 2 $D128_AMP"
   "study/act_unified_d256_unstable 2"                                        # the third seed (0.53, 0.01 so far)
   "study/mae_act_ukh_d256_presence_long 0"   # H4 x H2: flags lift MAE-ACT at 3000 steps; do they at 12000 (~5 h)?
-  collect-images "${IMAGES_B[@]}"
+  collect-images "${IMAGES_B[@]}" collect-state
   "study/act_unified_h_d256_long 0"  # a screen: are the task heads alone (plain ACT + H) what keeps insertion?
 )
 figures() {  # the verdict's comparisons: each pair b - a with a bootstrap interval over seeds and episodes
@@ -163,7 +165,7 @@ if [ "${1:-}" = status ]; then  # each queue's rows: done, evaluating, training,
     echo "queue $queue:"
     for item in "${items[@]}"; do
       # shellcheck disable=SC2086
-      [ "$item" = collect-images ] && echo "           collect-images" || { printf '  '; row_state $item; }
+      [[ "$item" == collect-* ]] && echo "           $item" || { printf '  '; row_state $item; }
     done
   done
   if [ -d "$RUNS" ]; then echo; .venv/bin/maeact status "$RUNS" --active; fi

@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
-# Run study rows one after another (one job): bash scripts/study_queue.sh "<recipe> <seed>" ... [collect-images]
-# Start two queues side by side on a 2-core machine (each job uses one core). The item `collect-images` collects
-# the image rows' episodes (scripts/collect_images.sh: locked, so both queues may name it; the later one waits).
+# Run study rows one after another (one job): bash scripts/study_queue.sh "<recipe> <seed>" ... [collect-<data>]
+# Start two queues side by side on a 2-core machine (each job uses one core). An item `collect-<data>` collects the
+# episodes the rows after it need, with scripts/collect_<data>.sh: `collect-images` the image rows' 120x160 episodes,
+# `collect-state` the state-only ones a fresh machine lacks (both locked, so both queues may name them; the later
+# caller waits, then finds every episode present).
 # A row that fails is run once more (it resumes from last.pt and its evaluation's journal: a transient failure,
 # such as a checkout changed under a running row, costs a few steps, not the row), then reported (FAILED) and the
 # queue goes on. A row stopped by SIGTERM or Ctrl-C (exit 143 / 130: `kill -TERM <its training>` writes last.pt
@@ -10,8 +12,8 @@
 cd "$(dirname "$0")/.."
 ROW=${ROW:-scripts/study_row.sh}
 for item in "$@"; do
-  if [ "$item" = collect-images ]; then
-    bash scripts/collect_images.sh || echo "FAILED: $item"
+  if [[ "$item" == collect-* ]]; then
+    bash "scripts/collect_${item#collect-}.sh" || echo "FAILED: $item"
     continue
   fi
   for attempt in 1 2; do

@@ -10,6 +10,8 @@ import subprocess
 import time
 from pathlib import Path
 
+import h5py
+
 from .scripts import load_script
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -184,6 +186,27 @@ def test_a_queue_retries_a_failed_row_once_goes_on_and_stops_at_a_stopped_one(tm
     stopped = queue("ok 0", "stop 0", "ok 1")
     assert stopped.returncode == 143 and calls.read_text().split("\n")[:3] == ["ok 0", "stop 0", ""]
     assert "STOPPED: stop 0 (exit 143, a signal); the queue stops here" in stopped.stdout
+
+
+def test_a_queue_collects_the_state_only_episodes_a_fresh_machine_lacks(tmp_path):
+    """The queue item `collect-state` (before the plan's state rows still to run) writes each study task's
+    state-only episodes with no camera; a second call, as the other queue makes, finds them all present."""
+    root = tmp_path / "data"
+
+    def queue() -> subprocess.CompletedProcess:
+        env = {**os.environ, "ROOT": str(root), "EPISODES": "1"}
+        command = ["bash", str(ROOT / "scripts/study_queue.sh"), "collect-state"]
+        return subprocess.run(command, capture_output=True, text=True, env=env, timeout=120)
+
+    first = queue()
+    assert first.returncode == 0 and "FAILED" not in first.stdout, first.stderr[-2000:]
+    for task in ("insertion", "transfer_cube"):
+        (episode,) = (root / f"sim_{task}_scripted").glob("episode_*.hdf5")
+        with h5py.File(episode) as f:
+            assert f["observations/qpos"].shape == (400, 14) and len(f["observations/images"]) == 0  # no camera
+    second = queue()
+    assert second.returncode == 0
+    assert second.stdout.count("(0 written, 1 already present)") == 2
 
 
 def _plan(logs: Path, *args: str) -> subprocess.CompletedProcess:
