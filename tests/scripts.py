@@ -1,8 +1,11 @@
-"""Load a repository script (viz/, scripts/: not packages) as a module, for the tests of its functions."""
+"""Helpers for tests that run code outside the test session: a repository script (viz/, scripts/: not packages)
+loaded as a module, and a snippet run in a fresh interpreter."""
 
 from __future__ import annotations
 
 import importlib.util
+import subprocess
+import sys
 from pathlib import Path
 from types import ModuleType
 
@@ -16,3 +19,11 @@ def load_script(relative: str) -> ModuleType:
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
+
+
+def fresh_python(*lines: str) -> subprocess.CompletedProcess:
+    """Run ``lines`` as a program in a new interpreter, where ``sys.modules`` holds only what that code imports
+    (the test session has torch and most of maeact loaded); fails with its stderr unless it exits 0."""
+    done = subprocess.run([sys.executable, "-c", "\n".join(lines)], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr[-2000:]
+    return done

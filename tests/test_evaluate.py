@@ -17,6 +17,7 @@ from maeact.modules import build_policy
 from maeact.recording import Recording
 
 from .conftest import TINY_MODEL
+from .scripts import fresh_python
 
 
 @pytest.fixture(scope="module")
@@ -232,19 +233,14 @@ def test_eval_errors(untrained_ckpt, tmp_path):
 def test_the_rollout_hook_loads_the_evaluation_code_when_the_run_starts():
     """Not at the first rollout, hours in: a checkout changed meanwhile would be imported half-new beside the
     modules the run loaded at its start (an ImportError once ended a study row that way)."""
-    import subprocess
-    import sys
-
-    code = (
-        "import sys\n"
-        "from pathlib import Path\n"
-        "from maeact.training.hooks import EvaluateRollouts, RunState\n"
-        "assert 'maeact.evaluation.driver' not in sys.modules\n"
-        "EvaluateRollouts(RunState(steps=4), 2, lambda p: p, Path('.'), episodes=1, max_steps=2, loggers=[])\n"
-        "assert 'maeact.evaluation.driver' in sys.modules\n"
+    fresh_python(
+        "import sys",
+        "from pathlib import Path",
+        "from maeact.training.hooks import EvaluateRollouts, RunState",
+        "assert 'maeact.evaluation.driver' not in sys.modules",
+        "EvaluateRollouts(RunState(steps=4), 2, lambda p: p, Path('.'), episodes=1, max_steps=2, loggers=[])",
+        "assert 'maeact.evaluation.driver' in sys.modules",
     )
-    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
-    assert proc.returncode == 0, proc.stderr[-2000:]
 
 
 def test_trainer_evaluates_rollouts_every_n_steps(tiny_dataset_root, tmp_path):

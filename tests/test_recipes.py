@@ -2,9 +2,6 @@
 
 from __future__ import annotations
 
-import subprocess
-import sys
-
 import pytest
 import yaml
 
@@ -12,6 +9,8 @@ from maeact.cli import run_train_cli
 from maeact.config import RECIPES_DIR, format_recipe_list, list_recipes, load_recipe, recipe_description
 from maeact.losses import build_loss
 from maeact.modules import build_policy
+
+from .scripts import fresh_python
 
 BOTH = ["transfer_cube", "insertion"]
 # paper row -> (data.tasks, model.queries, model.heads, loss.latent); DESIGN.md "The ablation space"
@@ -110,15 +109,13 @@ def test_list_prints_every_recipe_but_not_the_parts(capsys):
 
 def test_a_bad_recipe_is_reported_before_torch_is_imported():
     """Recipe validation needs no torch, so `maeact train` with a typo fails in about a second, not ~9."""
-    probe = (
-        "import sys\n"
-        "from maeact.cli import main\n"
-        "rc = main(['train', 'recipe=mini/act_unified', 'train.bach_size=4'])\n"
-        "assert rc == 2, rc\n"
-        "assert 'torch' not in sys.modules, 'recipe validation imported torch'\n"
+    done = fresh_python(
+        "import sys",
+        "from maeact.cli import main",
+        "rc = main(['train', 'recipe=mini/act_unified', 'train.bach_size=4'])",
+        "assert rc == 2, rc",
+        "assert 'torch' not in sys.modules, 'recipe validation imported torch'",
     )
-    done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=120)
-    assert done.returncode == 0, done.stderr[-2000:]
     assert "did you mean 'train.batch_size'" in done.stderr
 
 

@@ -21,6 +21,7 @@ from maeact.training import train
 from maeact.training.lock import LOCK_NAME, RunFolderLock
 
 from .conftest import TINY_MAE_ACT
+from .scripts import fresh_python
 
 TINY = [*TINY_MAE_ACT, "train.device=cpu", "train.num_threads=1", "train.log_every=1", "train.val_batches=1",
         "train.steps=4", "train.eval_every=2", "train.eval_episodes=1", "train.eval_max_steps=5",
@@ -133,15 +134,13 @@ def test_time_per_step_ignores_rollouts_and_relaunches_and_prices_the_rollouts()
 
 def test_status_command_needs_no_torch_and_names_a_missing_folder(runs):
     """`maeact status` beside a running training: no torch import (~1 s), one-line errors, --active filters."""
-    probe = (
-        "import sys\n"
-        "from maeact.cli import main\n"
-        f"assert main(['status', {str(runs)!r}]) == 0\n"
-        f"assert main(['status', {str(runs / 'missing')!r}]) == 2\n"
-        "assert 'torch' not in sys.modules, 'status imported torch'\n"
+    done = fresh_python(
+        "import sys",
+        "from maeact.cli import main",
+        f"assert main(['status', {str(runs)!r}]) == 0",
+        f"assert main(['status', {str(runs / 'missing')!r}]) == 2",
+        "assert 'torch' not in sys.modules, 'status imported torch'",
     )
-    done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=120)
-    assert done.returncode == 0, done.stderr[-2000:]
     assert done.stdout.startswith("row/seed0  (mini/mae_act_ukh") and "eval_last" in done.stdout
     assert done.stderr.strip().splitlines() == [
         f"error: {runs / 'missing'} does not exist; give the folder `maeact train` wrote runs to (out=...)"
