@@ -10,6 +10,12 @@
 #                                                   # step, bench/train.py --study): study/mae_act_ukh_d256 seed 0
 #                                                   # with train.amp=true beside its fp32 run of the second study
 #
+# One training seed of each is a coin flip against the other (a run's success varies with its seed more than a
+# 100-episode evaluation's interval), so the comparison takes several: SEED=<k> trains and evaluates the pair of
+# training seed k (runs fp32 / fast for seed 0, fp32_seed<k> / fast_seed<k> otherwise), and the table and figure
+# cover every pair with both runs evaluated:
+#   SEED=1 bash scripts/fastpath_equivalence.sh; SEED=2 bash scripts/fastpath_equivalence.sh
+#
 # Environment knobs (defaults are the study's): EPISODES (demonstrations, 50), STEPS (train.steps, 2000),
 # EVAL_EPISODES (per evaluation seed, 50; 2 seeds), EVAL_EVERY (selection rollouts, 500), OUT
 # (results/fastpath), RUNS (runs/fastpath), DATA (data/images: top-camera episodes, kept apart from the
@@ -38,6 +44,8 @@ RUNS=${RUNS:-runs/fastpath}
 DATA=${DATA:-data/images}
 IMAGE_SIZE=${IMAGE_SIZE:-480x640}
 MAX_STEPS=${MAX_STEPS:-}
+SEED=${SEED:-0}
+suffix=""; [ "$SEED" = 0 ] || suffix="_seed$SEED"
 SHADOWS=${SHADOWS:-1}
 collect_flags=(); [ "$SHADOWS" = 0 ] && collect_flags=(--no-shadows)
 train_steps=(); eval_steps=()
@@ -57,7 +65,7 @@ train_and_eval() {  # <name> "<eval flags>" [train overrides...]
   local resume=false; [ -f "$run/last.pt" ] && resume=true
   log "train $name ($*)"
   OMP_NUM_THREADS=1 $BIN/maeact train recipe=$RECIPE out="$run" data.root="$DATA" train.steps="$STEPS" \
-    train.eval_every="$EVAL_EVERY" train.seed=0 resume=$resume "${train_steps[@]}" "$@"
+    train.eval_every="$EVAL_EVERY" train.seed="$SEED" resume=$resume "${train_steps[@]}" "$@"
   if [ ! -f "$run/eval/eval.json" ]; then
     log "evaluate $name"
     # shellcheck disable=SC2086
@@ -68,7 +76,12 @@ train_and_eval() {  # <name> "<eval flags>" [train overrides...]
   cp "$run/config.yaml" "$run/eval/eval.json" "$run/eval/table.md" "$OUT/$name/"
   rm -rf "$OUT/$name/metrics"; cp -r "$run/metrics/scalars" "$OUT/$name/metrics"
 }
-train_and_eval fp32 "--amp off --channels-last off" train.amp=false train.channels_last=false
-train_and_eval fast ""
-$BIN/python viz/fastpath.py "$OUT/fp32" "$OUT/fast" --out "$OUT"
+train_and_eval "fp32$suffix" "--amp off --channels-last off" train.amp=false train.channels_last=false
+train_and_eval "fast$suffix" ""
+fp32_runs=(); fast_runs=()  # every training seed whose two runs are both evaluated, in seed order
+for fp32 in "$OUT/fp32" "$OUT"/fp32_seed*; do
+  fast="$OUT/fast${fp32#"$OUT/fp32"}"
+  if [ -f "$fp32/eval.json" ] && [ -f "$fast/eval.json" ]; then fp32_runs+=("$fp32"); fast_runs+=("$fast"); fi
+done
+$BIN/python viz/fastpath.py --fp32 "${fp32_runs[@]}" --fast "${fast_runs[@]}" --out "$OUT"
 log "done: $OUT/fastpath.md, $OUT/curves.png"

@@ -1,4 +1,5 @@
-"""viz/fastpath.py: two real tiny image runs (fp32 and bf16 + channels-last), overlaid curves, Wilson intervals."""
+"""viz/fastpath.py: real tiny image runs (fp32 and bf16 + channels-last, two training seeds), overlaid curves,
+Wilson intervals, the mean over seeds."""
 
 from __future__ import annotations
 
@@ -19,30 +20,62 @@ def test_wilson_interval():
     assert fastpath.wilson(100, 100)[1] == 1.0
 
 
-def test_fastpath_figure_and_table_from_two_runs(tiny_dataset_root, tmp_path, capsys):
+def test_fastpath_figure_and_tables_from_runs_of_two_training_seeds(tiny_dataset_root, tmp_path, capsys):
     from maeact.training import train
 
-    runs = []
-    for name, switches in (("fp32", ["train.amp=false", "train.channels_last=false"]),
-                           ("fast", ["train.amp=true", "train.channels_last=true"])):  # fmt: skip
-        recipe = load_recipe(None, [f"data.root={tiny_dataset_root}", f"data.cache_dir={tmp_path / 'cache'}",
-                                    "data.tasks=[transfer_cube]", "model.observation=images", *TINY_MODEL,
-                                    "train.steps=4", "train.eval_every=2", "train.eval_episodes=1",
-                                    "train.eval_max_steps=4", "train.val_every=2", "train.device=cpu", *switches,
-                                    f"out={tmp_path / name}"])  # fmt: skip
-        run = train(recipe, progress=False)
-        evaluate(run / "last.pt", episodes=2, seeds=1, max_steps=4, out=run / "eval", progress=False)
-        runs.append(run)
-    assert fastpath.run_label(runs[0]) == "fp32" and fastpath.run_label(runs[1]) == "bf16 + channels-last"
-    out = fastpath.main([str(runs[0]), str(runs[1]), "--out", str(tmp_path / "out")])
-    assert matplotlib.image.imread(out["curves"]).shape[1] > 1000
-    table = out["table"].read_text()
-    assert "| fp32 | transfer_cube | w/ TE |" in table and "| bf16 + channels-last | transfer_cube | w/o TE |" in table
+    runs = {}
+    for seed in (0, 1):
+        for name, switches in (("fp32", ["train.amp=false", "train.channels_last=false"]),
+                               ("fast", ["train.amp=true", "train.channels_last=true"])):  # fmt: skip
+            recipe = load_recipe(
+                None,
+                [
+                    f"data.root={tiny_dataset_root}",
+                    f"data.cache_dir={tmp_path / 'cache'}",
+                    "data.tasks=[transfer_cube]",
+                    "model.observation=images",
+                    *TINY_MODEL,
+                    "train.steps=4",
+                    "train.eval_every=2",
+                    "train.eval_episodes=1",
+                    "train.eval_max_steps=4",
+                    "train.val_every=2",
+                    "train.device=cpu",
+                    f"train.seed={seed}",
+                    *switches,
+                    f"out={tmp_path / f'{name}{seed}'}",
+                ],
+            )
+            run = runs[name, seed] = train(recipe, progress=False)
+            evaluate(run / "last.pt", episodes=2, seeds=1, max_steps=4, out=run / "eval", progress=False)
+    assert fastpath.run_label(runs["fp32", 0]) == "fp32"
+    assert (
+        fastpath.run_label(runs["fast", 0]) == "bf16 + channels-last" and fastpath.training_seed(runs["fast", 1]) == 1
+    )
+
+    one_pair = fastpath.main([str(runs["fp32", 0]), str(runs["fast", 0]), "--out", str(tmp_path / "pair")])
+    assert matplotlib.image.imread(one_pair["curves"]).shape[1] > 1000
+    table = one_pair["table"].read_text()
+    assert (
+        "| fp32 | 0 | transfer_cube | w/ TE |" in table
+        and "| bf16 + channels-last | 0 | transfer_cube | w/o TE |" in table
+    )
     assert table.count("| 2 |") == 4  # two runs x two modes, two episodes each
-    assert "transfer_cube w/ TE: the intervals overlap" in table  # 4-step runs: both 0/2, same interval
-    assert "| fp32 | transfer_cube | w/ TE |" in capsys.readouterr().out  # the table is printed too
+    assert "seed 0, transfer_cube w/ TE: the intervals overlap" in table  # 4-step runs: both 0/2, same interval
+    assert "training seeds" not in table  # one pair: no mean over seeds
+    assert "| fp32 | 0 | transfer_cube | w/ TE |" in capsys.readouterr().out  # the table is printed too
+
+    seeds = fastpath.main(["--fp32", str(runs["fp32", 0]), str(runs["fp32", 1]), "--fast", str(runs["fast", 0]),
+                           str(runs["fast", 1]), "--out", str(tmp_path / "seeds")])  # fmt: skip
+    table = seeds["table"].read_text()
+    assert table.count("| 2 |") == 8 and "| fast path | fast - fp32 |" in table
+    assert "seed 1, transfer_cube w/o TE: the intervals overlap" in table
+    assert "| transfer_cube | w/ TE | 0.00 ± 0.00 | 0.00 ± 0.00 | +0.00 | 0.00 |" in table  # untrained: all fail
 
 
-def test_fastpath_refuses_missing_runs(tmp_path):
+def test_fastpath_refuses_missing_runs_and_unpaired_seeds(tmp_path):
     with pytest.raises(SystemExit):
         fastpath.main([str(tmp_path / "a"), str(tmp_path / "b"), "--out", str(tmp_path / "out")])
+    with pytest.raises(SystemExit):
+        fastpath.main(["--fp32", str(tmp_path / "a"), "--fast", str(tmp_path / "b"), str(tmp_path / "c"),
+                       "--out", str(tmp_path / "out")])  # fmt: skip

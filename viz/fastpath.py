@@ -1,13 +1,19 @@
-"""Does the fast path learn the same? Two runs of one recipe from one seed, fp32 and bf16 + channels-last.
+"""Does the fast path learn the same? Runs of one recipe trained fp32 and bf16 + channels-last, pair by pair
+from the same training seed.
 
-Input: the two run folders (``maeact train`` outputs: ``config.yaml``, ``metrics/scalars/{train,val,eval}``,
+Input: the run folders (``maeact train`` outputs: ``config.yaml``, ``metrics/scalars/{train,val,eval}``,
 or copies with ``metrics/{train,val,eval}`` as `scripts/fastpath_equivalence.sh` makes) and each one's
 ``eval.json`` (``maeact eval``, >= 100 episodes per task; default ``<run>/eval.json`` or
 ``<run>/eval/eval.json``). Outputs (into ``--out``):
-``curves.png`` (training loss, validation loss and selection-rollout success vs step, the two runs overlaid)
-and ``fastpath.md`` (success per task with its Wilson 95% interval, and whether the intervals overlap).
+``curves.png`` (training loss, validation loss and selection-rollout success vs step, every run overlaid)
+and ``fastpath.md`` (success per run, task and mode with its Wilson 95% interval, whether each pair's intervals
+overlap, and with several pairs the mean ± std over training seeds beside the spread between the fp32 seeds:
+bf16 rounds differently from the first step on, so a pair's runs part ways as two seeds' do, and one pair alone
+cannot tell precision from seed).
 
-    python viz/fastpath.py results/fastpath/fp32 results/fastpath/fast --out results/fastpath
+    python viz/fastpath.py results/fastpath/fp32 results/fastpath/fast --out results/fastpath    # one pair
+    python viz/fastpath.py --fp32 results/fastpath/fp32 results/fastpath/fp32_seed1 \
+        --fast results/fastpath/fast results/fastpath/fast_seed1 --out results/fastpath        # seed by seed
 """
 
 from __future__ import annotations
@@ -17,6 +23,7 @@ import json
 import math
 from collections.abc import Sequence
 from pathlib import Path
+from statistics import mean, pstdev
 
 import yaml
 from matplotlib.figure import Figure
@@ -28,6 +35,7 @@ except ImportError:  # pragma: no cover - the script case
 
 CURVES = (("train/total_loss", "training loss"), ("val/total_loss", "validation loss"))
 Z95 = 1.959964
+LINE_STYLES = ("-", "--", ":", "-.")
 
 
 def wilson(successes: int, n: int, z: float = Z95) -> tuple[float, float]:
@@ -44,11 +52,19 @@ def report_path(run: Path) -> Path:
     return run / "eval.json" if (run / "eval.json").is_file() else run / "eval" / "eval.json"
 
 
+def train_config(run: Path) -> dict:
+    return (yaml.safe_load((run / "config.yaml").read_text()) or {}).get("train", {})
+
+
 def run_label(run: Path) -> str:
     """``fp32`` or ``bf16 + channels-last`` (what the run's config.yaml says ran)."""
-    train = (yaml.safe_load((run / "config.yaml").read_text()) or {}).get("train", {})
+    train = train_config(run)
     label = "bf16" if train.get("amp") is True else "fp32"
     return label + (" + channels-last" if train.get("channels_last") is True else "")
+
+
+def training_seed(run: Path) -> int:
+    return int(train_config(run).get("seed", 0))
 
 
 def successes(report: dict, task: str, te: bool) -> tuple[int, int]:
@@ -59,40 +75,67 @@ def successes(report: dict, task: str, te: bool) -> tuple[int, int]:
     return sum(episode_success(e) for e in eps), len(eps)
 
 
-def success_table(runs: Sequence[Path], reports: Sequence[dict]) -> str:
-    tasks = list(reports[0]["summary"])
-    lines = ["| run | task | mode | success | 95% interval (Wilson) | episodes |", "| --- |" + " --- |" * 5]
-    verdicts = []
+def success_table(pairs: Sequence[tuple[Path, Path]], reports: Sequence[tuple[dict, dict]]) -> str:
+    """Every run's success with its Wilson interval and, per pair, whether the two intervals overlap; with
+    several pairs, the mean ± std over training seeds of each precision beside the fp32 seeds' own spread."""
+    tasks = list(reports[0][0]["summary"])
+    head = "| run | training seed | task | mode | success | 95% interval (Wilson) | episodes |"
+    lines, verdicts = [head, "| --- |" + " --- |" * 6], []
+    shares: dict[tuple[str, str], tuple[list[float], list[float]]] = {}
     for task in tasks:
         for te, mode in ((True, "w/ TE"), (False, "w/o TE")):
-            cells = [successes(r, task, te) for r in reports]
-            if any(n == 0 for _, n in cells):
-                continue
-            intervals = [wilson(k, n) for k, n in cells]
-            for run, (k, n), (lo, hi) in zip(runs, cells, intervals, strict=True):
-                lines.append(f"| {run_label(run)} | {task} | {mode} | {k / n:.2f} | [{lo:.2f}, {hi:.2f}] | {n} |")
-            overlap = max(lo for lo, _ in intervals) <= min(hi for _, hi in intervals)
-            verdicts.append(f"- {task} {mode}: the intervals {'overlap' if overlap else 'do NOT overlap'}")
-    return "\n".join(lines + [""] + verdicts)
+            for pair, pair_reports in zip(pairs, reports, strict=True):
+                cells = [successes(r, task, te) for r in pair_reports]
+                if any(n == 0 for _, n in cells):
+                    continue
+                intervals = [wilson(k, n) for k, n in cells]
+                seed = training_seed(pair[0])
+                for which, (run, (k, n), (lo, hi)) in enumerate(zip(pair, cells, intervals, strict=True)):
+                    lines.append(
+                        f"| {run_label(run)} | {seed} | {task} | {mode} | {k / n:.2f} | [{lo:.2f}, {hi:.2f}] | {n} |"
+                    )
+                    shares.setdefault((task, mode), ([], []))[which].append(k / n)  # [0] fp32, [1] fast
+                overlap = max(lo for lo, _ in intervals) <= min(hi for _, hi in intervals)
+                verdicts.append(
+                    f"- seed {seed}, {task} {mode}: the intervals {'overlap' if overlap else 'do NOT overlap'}"
+                )
+    out = lines + [""] + verdicts
+    if len(pairs) > 1:
+        out += ["", f"Over {len(pairs)} training seeds (mean ± std of the seeds' success rates):", "",
+                "| task | mode | fp32 | fast path | fast - fp32 | fp32 seeds' spread (max - min) |",
+                "| --- |" + " --- |" * 5]  # fmt: skip
+        for (task, mode), (fp32, fast) in shares.items():
+            diff = mean(fast) - mean(fp32)
+            cells = [f"{mean(v):.2f} ± {pstdev(v):.2f}" for v in (fp32, fast)]
+            out.append(f"| {task} | {mode} | {' | '.join(cells)} | {diff:+.2f} | {max(fp32) - min(fp32):.2f} |")
+    return "\n".join(out)
 
 
-def curves_figure(runs: Sequence[Path]) -> Figure:
+def curves_figure(pairs: Sequence[tuple[Path, Path]]) -> Figure:
+    """One colour per precision, one line style per training seed."""
     fig = Figure(figsize=(4.2 * (len(CURVES) + 1), 3.4), layout="constrained")
     axes = fig.subplots(1, len(CURVES) + 1)
+    styles = [(run, f"C{which}", LINE_STYLES[i % len(LINE_STYLES)]) for i, pair in enumerate(pairs)
+              for which, run in enumerate(pair)]  # fmt: skip
+
+    def label(run: Path) -> str:
+        return run_label(run) + (f", seed {training_seed(run)}" if len(pairs) > 1 else "")
+
     for ax, (key, title) in zip(axes, CURVES, strict=False):
-        for run in runs:
+        for run, colour, style in styles:
             points = read_curve(scalars(run) / f"{key}.csv")
             if points:
-                ax.plot(*zip(*points, strict=True), label=run_label(run), lw=1.2)
+                ax.plot(*zip(*points, strict=True), label=label(run), lw=1.2, color=colour, ls=style)
         ax.set(title=title, xlabel="step", yscale="log")
     ax = axes[-1]
-    for run in runs:
+    for run, colour, style in styles:
         for path in sorted((scalars(run) / "eval").glob("success_*.csv")):
             task = path.stem.removeprefix("success_")
             if task == "mean":
                 continue
             points = read_curve(path)
-            ax.plot(*zip(*points, strict=True), marker="o", ms=3, label=f"{run_label(run)}, {task}")
+            ax.plot(*zip(*points, strict=True), marker="o", ms=3, label=f"{label(run)}, {task}", color=colour,
+                    ls=style)  # fmt: skip
     ax.set(title="selection-rollout success", xlabel="step", ylim=(-0.02, 1.02))
     for ax in axes:
         if ax.lines:
@@ -102,20 +145,33 @@ def curves_figure(runs: Sequence[Path]) -> Figure:
 
 def main(argv: Sequence[str] | None = None) -> dict[str, Path]:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("runs", nargs=2, type=Path, help="the fp32 run folder and the fast-path run folder")
-    parser.add_argument("--eval", nargs=2, type=Path, default=None, help="their eval.json files")
+    parser.add_argument("runs", nargs="*", type=Path, help="one pair: the fp32 run folder and the fast-path one")
+    parser.add_argument("--fp32", nargs="+", type=Path, default=[], help="fp32 run folders, one per training seed")
+    parser.add_argument("--fast", nargs="+", type=Path, default=[], help="fast-path run folders, in the same order")
+    parser.add_argument("--eval", nargs="+", type=Path, default=None,
+                        help="their eval.json files: the fp32 runs', then the fast runs'")  # fmt: skip
     parser.add_argument("--out", type=Path, required=True)
     args = parser.parse_args(argv)
-    evals = args.eval or [report_path(run) for run in args.runs]
-    for path in (*[run / "config.yaml" for run in args.runs], *evals):
+    if (args.runs and (args.fp32 or args.fast)) or len(args.runs) not in (0, 2):
+        parser.error("give one pair (FP32_RUN FAST_RUN) or --fp32 RUN ... --fast RUN ..., not both")
+    fp32, fast = (args.runs[:1], args.runs[1:]) if args.runs else (args.fp32, args.fast)
+    if not fp32 or len(fp32) != len(fast):
+        parser.error(f"--fp32 and --fast need the same number of runs, one pair per training seed "
+                     f"(got {len(fp32)} and {len(fast)})")  # fmt: skip
+    evals = args.eval or [report_path(run) for run in (*fp32, *fast)]
+    if len(evals) != 2 * len(fp32):
+        parser.error(f"--eval needs one eval.json per run ({2 * len(fp32)}), got {len(evals)}")
+    for path in (*[run / "config.yaml" for run in (*fp32, *fast)], *evals):
         if not path.is_file():
-            parser.error(f"{path} does not exist: give two `maeact train` run folders, each evaluated")
-    reports = [json.loads(path.read_text()) for path in evals]
+            parser.error(f"{path} does not exist: give `maeact train` run folders, each evaluated")
+    loaded = [json.loads(path.read_text()) for path in evals]
+    pairs = list(zip(fp32, fast, strict=True))
+    reports = list(zip(loaded[: len(fp32)], loaded[len(fp32) :], strict=True))
     args.out.mkdir(parents=True, exist_ok=True)
     figure = args.out / "curves.png"
-    curves_figure(args.runs).savefig(figure, dpi=120)
+    curves_figure(pairs).savefig(figure, dpi=120)
     table = args.out / "fastpath.md"
-    table.write_text(success_table(args.runs, reports) + "\n")
+    table.write_text(success_table(pairs, reports) + "\n")
     print(table.read_text())
     return {"curves": figure, "table": table}
 
