@@ -35,10 +35,8 @@ rows() {  # the study's recipes: one separate row per task, then the two unified
 }
 
 collect() {  # as the second study's data: 50 episodes per task, seeds 0-49, no rendering (state-only policies)
-  local t
-  for t in $(tasks); do
-    $BIN/maeact collect --task "$t" --episodes 50 --out "data/sim_${t}_scripted" --cameras ""
-  done
+  # shellcheck disable=SC2046
+  bash scripts/collect_state.sh $(tasks)
 }
 
 reuse() {  # every row's runs that another study made with the same configuration, linked into this study
