@@ -70,7 +70,8 @@ def test_fastpath_figure_and_tables_from_runs_of_two_training_seeds(tiny_dataset
     table = seeds["table"].read_text()
     assert table.count("| 2 |") == 8 and "| fast path | fast - fp32 |" in table
     assert "seed 1, transfer_cube w/o TE: the intervals overlap" in table
-    assert "| transfer_cube | w/ TE | 0.00 ± 0.00 | 0.00 ± 0.00 | +0.00 | 0.00 |" in table  # untrained: all fail
+    untrained = "| transfer_cube | w/ TE | 0.00 ± 0.00 | 0.00 ± 0.00 | +0.00 | [+0.00, +0.00] | 0.00 |"
+    assert untrained in table  # every episode fails: no difference, and the bootstrap has nothing to resample
 
 
 def test_fastpath_refuses_missing_runs_and_unpaired_seeds(tmp_path):

@@ -7,7 +7,8 @@ or copies with ``metrics/{train,val,eval}`` as `scripts/fastpath_equivalence.sh`
 ``<run>/eval/eval.json``). Outputs (into ``--out``):
 ``curves.png`` (training loss, validation loss and selection-rollout success vs step, every run overlaid)
 and ``fastpath.md`` (success per run, task and mode with its Wilson 95% interval, whether each pair's intervals
-overlap, and with several pairs the mean ± std over training seeds beside the spread between the fp32 seeds:
+overlap, and with several pairs the mean ± std over training seeds, the difference's interval from the study's
+two-level bootstrap (``viz/bootstrap.py``: training seeds, then episodes) and the spread between the fp32 seeds:
 bf16 rounds differently from the first step on, so a pair's runs part ways as two seeds' do, and one pair alone
 cannot tell precision from seed).
 
@@ -29,8 +30,10 @@ import yaml
 from matplotlib.figure import Figure
 
 try:  # imported as the package viz (tests, scripts/) or run as a script (viz/ on sys.path)
+    from viz.bootstrap import difference
     from viz.metrics import read_curve, scalars
 except ImportError:  # pragma: no cover - the script case
+    from bootstrap import difference  # type: ignore[no-redef]
     from metrics import read_curve, scalars  # type: ignore[no-redef]
 
 CURVES = (("train/total_loss", "training loss"), ("val/total_loss", "validation loss"))
@@ -77,11 +80,14 @@ def successes(report: dict, task: str, te: bool) -> tuple[int, int]:
 
 def success_table(pairs: Sequence[tuple[Path, Path]], reports: Sequence[tuple[dict, dict]]) -> str:
     """Every run's success with its Wilson interval and, per pair, whether the two intervals overlap; with
-    several pairs, the mean ± std over training seeds of each precision beside the fp32 seeds' own spread."""
+    several pairs, the mean ± std over training seeds of each precision, their difference with the study's
+    two-level bootstrap interval over training seeds and episodes (``viz/bootstrap.py``), and the fp32 seeds'
+    own spread."""
     tasks = list(reports[0][0]["summary"])
     head = "| run | training seed | task | mode | success | 95% interval (Wilson) | episodes |"
     lines, verdicts = [head, "| --- |" + " --- |" * 6], []
-    shares: dict[tuple[str, str], tuple[list[float], list[float]]] = {}
+    # (task, mode) -> per precision ([0] fp32, [1] fast): each seed's success rate and episode count
+    shares: dict[tuple[str, str], tuple[tuple[list[float], list[int]], ...]] = {}
     for task in tasks:
         for te, mode in ((True, "w/ TE"), (False, "w/o TE")):
             for pair, pair_reports in zip(pairs, reports, strict=True):
@@ -94,7 +100,9 @@ def success_table(pairs: Sequence[tuple[Path, Path]], reports: Sequence[tuple[di
                     lines.append(
                         f"| {run_label(run)} | {seed} | {task} | {mode} | {k / n:.2f} | [{lo:.2f}, {hi:.2f}] | {n} |"
                     )
-                    shares.setdefault((task, mode), ([], []))[which].append(k / n)  # [0] fp32, [1] fast
+                    rates, counts = shares.setdefault((task, mode), (([], []), ([], [])))[which]
+                    rates.append(k / n)
+                    counts.append(n)
                 overlap = max(lo for lo, _ in intervals) <= min(hi for _, hi in intervals)
                 verdicts.append(
                     f"- seed {seed}, {task} {mode}: the intervals {'overlap' if overlap else 'do NOT overlap'}"
@@ -102,12 +110,15 @@ def success_table(pairs: Sequence[tuple[Path, Path]], reports: Sequence[tuple[di
     out = lines + [""] + verdicts
     if len(pairs) > 1:
         out += ["", f"Over {len(pairs)} training seeds (mean ± std of the seeds' success rates):", "",
-                "| task | mode | fp32 | fast path | fast - fp32 | fp32 seeds' spread (max - min) |",
-                "| --- |" + " --- |" * 5]  # fmt: skip
+                "| task | mode | fp32 | fast path | fast - fp32 | 95% interval (seeds x episodes) "
+                "| fp32 seeds' spread (max - min) |",
+                "| --- |" + " --- |" * 6]  # fmt: skip
         for (task, mode), (fp32, fast) in shares.items():
-            diff = mean(fast) - mean(fp32)
-            cells = [f"{mean(v):.2f} ± {pstdev(v):.2f}" for v in (fp32, fast)]
-            out.append(f"| {task} | {mode} | {' | '.join(cells)} | {diff:+.2f} | {max(fp32) - min(fp32):.2f} |")
+            d = difference(fp32, fast)
+            cells = [f"{mean(rates):.2f} ± {pstdev(rates):.2f}" for rates, _ in (fp32, fast)]
+            spread = max(fp32[0]) - min(fp32[0])
+            out.append(f"| {task} | {mode} | {' | '.join(cells)} | {d.estimate:+.2f} "
+                       f"| [{d.low:+.2f}, {d.high:+.2f}] | {spread:.2f} |")  # fmt: skip
     return "\n".join(out)
 
 
