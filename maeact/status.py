@@ -125,8 +125,10 @@ def run_status(folder: str | Path) -> RunStatus:
         if rows:
             tasks[path.stem.removeprefix("success_")] = rows[-1][1]
     evaluations = [e for e in map(_evaluation, sorted(folder.glob("eval*"))) if e is not None]
-    written = [p for p in (folder / "last.pt", *scalars.rglob("*.csv"), *folder.glob(f"eval*/{JOURNAL_NAME}"),
-                           *folder.glob("eval*/eval.json")) if p.is_file()]  # fmt: skip
+    # config.yaml too: a run that has just started has written nothing else yet (its age, not the epoch's)
+    files = (folder / "config.yaml", folder / "last.pt", *scalars.rglob("*.csv"), *folder.glob(f"eval*/{JOURNAL_NAME}"),
+             *folder.glob("eval*/eval.json"))  # fmt: skip
+    written = [p for p in files if p.is_file()]
     return RunStatus(
         folder=folder,
         name=str(config.get("name", folder.name)),

@@ -155,3 +155,14 @@ def test_status_command_needs_no_torch_and_names_a_missing_folder(runs):
         and quiet.stdout.strip() == f"{runs}: no active runs (a run folder holds config.yaml and last.pt)"
     )
     assert "not running, updated 1 h 00 min ago" in format_status(run_status(runs / "row" / "seed0"), runs)
+
+
+def test_a_run_that_has_written_only_its_config_is_as_old_as_its_config(tmp_path):
+    """A training's first seconds (the cache, the first steps before any metric is flushed): its age is its
+    config.yaml's, not the epoch's (it read "updated 499482 h ago")."""
+    run = tmp_path / "seed0"
+    run.mkdir()
+    (run / "config.yaml").write_text("name: study/act_unified_images\ntrain: {seed: 0, steps: 12000}\n")
+    now = (run / "config.yaml").stat().st_mtime + 5
+    text = format_status(run_status(run), tmp_path, now=now)
+    assert "(study/act_unified_images, seed 0; active, updated 5 s ago)" in text
