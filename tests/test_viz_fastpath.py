@@ -63,6 +63,7 @@ def test_fastpath_figure_and_tables_from_runs_of_two_training_seeds(tiny_dataset
     assert table.count("| 2 |") == 4  # two runs x two modes, two episodes each
     assert "seed 0, transfer_cube w/ TE: the intervals overlap" in table  # 4-step runs: both 0/2, same interval
     assert "training seeds" not in table  # one pair: no mean over seeds
+    assert "- a seed's two precisions: " in table and "two training seeds of one precision" not in table
     assert "| fp32 | 0 | transfer_cube | w/ TE |" in capsys.readouterr().out  # the table is printed too
 
     seeds = fastpath.main(["--fp32", str(runs["fp32", 0]), str(runs["fp32", 1]), "--fast", str(runs["fast", 0]),
@@ -70,6 +71,7 @@ def test_fastpath_figure_and_tables_from_runs_of_two_training_seeds(tiny_dataset
     table = seeds["table"].read_text()
     assert table.count("| 2 |") == 8 and "| fast path | fast - fp32 |" in table
     assert "seed 1, transfer_cube w/o TE: the intervals overlap" in table
+    assert "- two training seeds of one precision: " in table  # the validation losses of steps 2 and 4
     untrained = "| transfer_cube | w/ TE | 0.00 ± 0.00 | 0.00 ± 0.00 | +0.00 | [+0.00, +0.00] | 0.00 |"
     assert untrained in table  # every episode fails: no difference, and the bootstrap has nothing to resample
 
@@ -80,3 +82,20 @@ def test_fastpath_refuses_missing_runs_and_unpaired_seeds(tmp_path):
     with pytest.raises(SystemExit):
         fastpath.main(["--fp32", str(tmp_path / "a"), "--fast", str(tmp_path / "b"), str(tmp_path / "c"),
                        "--out", str(tmp_path / "out")])  # fmt: skip
+
+
+def test_validation_gaps_compare_a_pairs_precisions_with_two_seeds(tmp_path):
+    def run(name: str, losses: list[float]):
+        folder = tmp_path / name / "metrics" / "val"
+        folder.mkdir(parents=True)
+        (folder / "total_loss.csv").write_text("".join(f"{(i + 1) * 100},{v}\n" for i, v in enumerate(losses)))
+        return tmp_path / name
+
+    pairs = [
+        (run("fp32", [1.0, 0.5]), run("fast", [1.1, 0.5])),
+        (run("fp32_1", [0.8, 0.25]), run("fast_1", [0.8, 0.3])),
+    ]
+    text = fastpath.validation_gaps(pairs)
+    # within: 0.1, 0.0, 0.0, 0.2 -> 7.5%, max 20%; between: fp32 0.2, 0.5; fast 0.3/1.1, 0.2/0.5 -> 34.3%, max 50%
+    assert "precisions: 7.5% on average, at most 20.0%" in text
+    assert "one precision: 34.3% on average, at most 50.0%" in text

@@ -8,7 +8,8 @@ or copies with ``metrics/{train,val,eval}`` as `scripts/fastpath_equivalence.sh`
 ``curves.png`` (training loss, validation loss and selection-rollout success vs step, every run overlaid)
 and ``fastpath.md`` (success per run, task and mode with its Wilson 95% interval, whether each pair's intervals
 overlap, and with several pairs the mean ± std over training seeds, the difference's interval from the study's
-two-level bootstrap (``viz/bootstrap.py``: training seeds, then episodes) and the spread between the fp32 seeds:
+two-level bootstrap (``viz/bootstrap.py``: training seeds, then episodes) and the spread between the fp32 seeds,
+then how far apart the validation losses of a seed's two precisions are beside those of two seeds:
 bf16 rounds differently from the first step on, so a pair's runs part ways as two seeds' do, and one pair alone
 cannot tell precision from seed).
 
@@ -23,6 +24,7 @@ import argparse
 import json
 import math
 from collections.abc import Sequence
+from itertools import combinations
 from pathlib import Path
 from statistics import mean, pstdev
 
@@ -122,6 +124,30 @@ def success_table(pairs: Sequence[tuple[Path, Path]], reports: Sequence[tuple[di
     return "\n".join(out)
 
 
+def validation_gaps(pairs: Sequence[tuple[Path, Path]]) -> str:
+    """How far apart the validation losses of a pair's two precisions are, beside how far apart two training
+    seeds of one precision are: the relative gap |a - b| / a at every validation step all runs logged, mean and
+    max. A precision effect would show as within-pair gaps as large as the between-seed ones."""
+    curves = [[dict(read_curve(scalars(run) / "val" / "total_loss.csv")) for run in pair] for pair in pairs]
+    steps = sorted(set.intersection(*(set(curve) for pair in curves for curve in pair)))
+    if not steps:
+        return ""
+
+    def gaps(a: dict[int, float], b: dict[int, float]) -> list[float]:
+        return [abs(a[t] - b[t]) / a[t] for t in steps]
+
+    within = [g for fp32, fast in curves for g in gaps(fp32, fast)]
+    lines = [f"Validation loss at the {len(steps)} steps every run logged (relative gap |a - b| / a):",
+             f"- a seed's two precisions: {mean(within):.1%} on average, at most {max(within):.1%}"]  # fmt: skip
+    if len(pairs) > 1:
+        between = [g for which in (0, 1) for i, j in combinations(range(len(curves)), 2)
+                   for g in gaps(curves[i][which], curves[j][which])]  # fmt: skip
+        lines.append(
+            f"- two training seeds of one precision: {mean(between):.1%} on average, at most {max(between):.1%}"
+        )
+    return "\n".join(lines)
+
+
 def curves_figure(pairs: Sequence[tuple[Path, Path]]) -> Figure:
     """One colour per precision, one line style per training seed."""
     fig = Figure(figsize=(4.2 * (len(CURVES) + 1), 3.4), layout="constrained")
@@ -182,7 +208,8 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Path]:
     figure = args.out / "curves.png"
     curves_figure(pairs).savefig(figure, dpi=120)
     table = args.out / "fastpath.md"
-    table.write_text(success_table(pairs, reports) + "\n")
+    gaps = validation_gaps(pairs)
+    table.write_text(success_table(pairs, reports) + (f"\n\n{gaps}" if gaps else "") + "\n")
     print(table.read_text())
     return {"curves": figure, "table": table}
 
