@@ -30,6 +30,7 @@ from maeact.data.dataset import TaskDatasets
 from maeact.evaluation import evaluate
 from maeact.evaluation.journal import exclusive_folder
 from maeact.evaluation.progress import journal_progress
+from maeact.evaluation.report import checkpoint_hash
 from maeact.modules import build_policy
 from maeact.training.hooks import RunState, truncate_scalars
 from maeact.training.lock import RunFolderLock
@@ -172,7 +173,7 @@ ROLLOUTS = ["train.steps=8", "train.eval_every=4", "train.eval_episodes=2", "tra
 
 
 def test_a_sigterm_during_a_selection_rollout_stops_at_once_and_the_resume_redoes_it(tiny_dataset_root, tmp_path,
-                                                                                       caplog):  # fmt: skip
+                                                                                       caplog, capsys):  # fmt: skip
     """A stop signal does not wait for a selection rollout (an image row's takes minutes; a scheduler's grace
     period is ~30 s): the run stops after the episode under way with last.pt at that step, the rollout
     pending; the resumed run redoes it first. Cut at a middle rollout and at the last step's, the run ends as
@@ -200,6 +201,7 @@ def test_a_sigterm_during_a_selection_rollout_stops_at_once_and_the_resume_redoe
         os.kill(os.getpid(), signal.SIGTERM)  # delivered to the main thread, where the run records it
 
     caplog.set_level("INFO", logger="maeact")
+    cut_at = {}  # step -> episodes its cut rollout had finished
     for step in (4, 8):  # a middle rollout, then the last step's
         watcher = threading.Thread(target=sigterm_once_one_episode_is_done, args=(step,), daemon=True)
         watcher.start()
@@ -211,9 +213,20 @@ def test_a_sigterm_during_a_selection_rollout_stops_at_once_and_the_resume_redoe
         assert episodes_done(step) < 4 and not (split / "eval" / f"step_{step}" / "eval.json").exists()
         last = read_checkpoint(split / "last.pt")
         assert last["step"] == step and last["extra"]["pending_rollout"] == step
+        # the snapshot the cut rollout evaluated is kept, so the redo's evaluation is the same one (its journal
+        # names that file's hash) and goes on from the finished episodes instead of starting over
+        kept = split / f".pending_rollout_step{step}.pt"
+        journal = split / "eval" / f"step_{step}" / "episodes.journal.jsonl"
+        assert json.loads(journal.read_text().splitlines()[0])["checkpoint_sha256"] == checkpoint_hash(kept)
+        cut_at[step] = episodes_done(step)
     train(recipe(split, "resume=true"), progress=False)
     assert "step 8: redoing the selection rollout a stop signal cut short" in caplog.text
+    redone = capsys.readouterr().out  # step 4's redo ran in the second launch, step 8's in the third
+    assert all(
+        f"resuming: {n} episodes of this evaluation were done before (journal)" in redone for n in cut_at.values()
+    )
     assert read_checkpoint(split / "last.pt")["extra"]["pending_rollout"] is None  # a rerun does not redo it
+    assert not list(split.glob(".pending_rollout_step*.pt"))  # each redo done, its snapshot gone
 
     a, b = read_checkpoint(whole / "last.pt"), read_checkpoint(split / "last.pt")
     assert a["step"] == b["step"] == 8

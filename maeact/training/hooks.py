@@ -272,7 +272,9 @@ class EvaluateRollouts(_Hook):
     ``eval/episodes_<task>``, ``eval/success_mean`` and the reward-stage shares and prototype accuracy per task
     (:func:`stage_scalars`); writes ``eval/step_<n>/eval.json``; keeps the checkpoint
     with the highest mean success over tasks as ``best_success.pt`` (ties go to the later step: the longer
-    trained of equally scored policies). The snapshot evaluated is a temporary file, removed afterwards. Runs
+    trained of equally scored policies). The snapshot evaluated is a temporary file, removed afterwards (a
+    rollout cut short by a stop signal keeps it for the resumed run's redo, which so continues from the episodes
+    already journalled instead of starting over: :func:`pending_snapshot`). Runs
     from the main process, inside ``torch.random.fork_rng``, so the training run's random streams are untouched;
     with ``workers`` > 1 its episodes go to that many one-thread processes (the same episodes for any number:
     training waits for the rollouts, so the cores it trains on can run them).
@@ -309,12 +311,16 @@ class EvaluateRollouts(_Hook):
         if self.every > 0 and self.state.due(self.every):
             self.rollout()
 
+    def pending_snapshot(self, step: int) -> Path:
+        return pending_snapshot(self.out, step)
+
     def redo_pending(self) -> None:
         """The rollout a stop signal cut short at this step in an earlier launch (the restored weights: the same
-        episodes and figures as had it not been cut)."""
+        episodes and figures as had it not been cut), continued from the episodes it had finished."""
         if self.state.pending_rollout == self.state.step:
             log.info("step %d: redoing the selection rollout a stop signal cut short", self.state.step)
             self.rollout()
+        discard_pending_snapshots(self.out, keep=self.state.pending_rollout)  # none, or this step's if cut again
 
     def rollout(self) -> None:
         """Roll out the policy as it is now; a stop signal between its episodes leaves it pending instead."""
@@ -322,10 +328,11 @@ class EvaluateRollouts(_Hook):
 
         folder = self.out / "eval" / f"step_{self.state.step}"
         tmp = self.out / ".rollout_snapshot.pt"
+        pending = self.pending_snapshot(self.state.step)
         self.state.pending_rollout = None
         try:
             with torch.random.fork_rng(devices=[]):
-                ckpt = self.snapshot(tmp)
+                ckpt = pending if pending.is_file() else self.snapshot(tmp)
                 try:
                     report = evaluate(
                         ckpt,
@@ -341,6 +348,7 @@ class EvaluateRollouts(_Hook):
                     )
                 except EvaluationStopped as stopped:
                     self.state.pending_rollout = self.state.step
+                    os.replace(ckpt, pending)  # kept for the redo (a no-op when it is the kept one already)
                     log.warning("step %d: selection rollout cut short by a stop signal after %d of %d episodes; "
                                 "the resumed run redoes it", self.state.step, stopped.done, stopped.total)  # fmt: skip
                     return
@@ -354,7 +362,8 @@ class EvaluateRollouts(_Hook):
             best = self.state.best_success
             if best is None or mean >= best:
                 self.state.best_success = mean
-                os.replace(tmp, self.out / "best_success.pt")
+                os.replace(ckpt, self.out / "best_success.pt")
+            pending.unlink(missing_ok=True)
             log.info(
                 "step %d/%d: selection success %.3f (best %.3f) %s",
                 self.state.step,
@@ -365,6 +374,20 @@ class EvaluateRollouts(_Hook):
             )
         finally:
             tmp.unlink(missing_ok=True)
+
+
+def pending_snapshot(out: Path, step: int) -> Path:
+    """Where a selection rollout cut short at ``step`` keeps the snapshot it evaluated, for the redo: the same
+    file, so the redo's evaluation resumes from the cut one's episode journal (which names the checkpoint's
+    hash; a new snapshot of the same weights differs in its bookkeeping, e.g. the run's clock)."""
+    return out / f".pending_rollout_step{step}.pt"
+
+
+def discard_pending_snapshots(out: Path, keep: int | None = None) -> None:
+    """Remove the kept snapshots of cut rollouts, but the one of step ``keep`` (a rollout still pending)."""
+    for path in out.glob(".pending_rollout_step*.pt"):
+        if keep is None or path != pending_snapshot(out, keep):
+            path.unlink(missing_ok=True)
 
 
 class SaveCheckpoints(_Hook):

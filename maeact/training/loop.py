@@ -44,6 +44,7 @@ from maeact.training.hooks import (
     StepCounter,
     UpdateEMA,
     Validate,
+    discard_pending_snapshots,
     truncate_scalars,
 )
 from maeact.training.lock import RunFolderLock
@@ -202,6 +203,8 @@ def _redo_pending_rollout(run: TrainingRun) -> None:
         run.rollouts.redo_pending()
     else:  # other ranks (rank 0 rolls out), or a resume with train.eval_every=0
         run.state.pending_rollout = None
+        if run.dist.is_main:  # the cut rollout's snapshot will not be needed
+            discard_pending_snapshots(run.out)
     assert run.writer is not None
     run.writer("last.pt")
 
