@@ -9,7 +9,8 @@ the fixed cost of a frame (every geom hidden: context, clear, read-back), the ge
 ~60k triangles drawn per frame, the same at any size) and the fill (pixels x multisampling samples, and the
 shadow pass). The scene is the project's (`maeact.envs.assets.load_physics`), one physics per configuration
 (``vis.quality.offsamples`` is read when the GL context is made); the arms rest at the keyframe pose. Rendering
-settings change the images, so a dataset must be collected and evaluated under the same ones: the table is for
+settings change the images (the last line: how much turning multisampling off does, before and after the resize
+to a 60x80 policy input), so a dataset must be collected and evaluated under the same ones: the table is for
 choosing them before a collection, not for changing an existing dataset's. Run it alone: the core is measured.
 """
 
@@ -48,6 +49,34 @@ def no_geoms_option():
     return option
 
 
+def msaa_image_difference(task, camera: str, size: tuple[int, int], policy_size: tuple[int, int]) -> str:
+    """What turning multisampling off changes in a frame (shadows off): the mean absolute difference in 0-255
+    levels and the share of pixels differing by more than 10, at the render size and after the processor's
+    resize to a policy's input size (``maeact.processor.resize_images``)."""
+    import numpy as np
+    import torch
+
+    from maeact.processor import resize_images
+
+    frames = []
+    for samples in (MSAA_DEFAULT, 0):
+        physics = load_physics(task.model_file, shadows=False, offscreen=size)
+        physics.model.vis.quality.offsamples = samples
+        frames.append(physics.render(height=size[0], width=size[1], camera_id=camera))
+        physics.free()
+
+    def compare(a: np.ndarray, b: np.ndarray) -> str:
+        diff = np.abs(a.astype(np.float32) - b.astype(np.float32))
+        return f"mean |diff| {diff.mean():.1f} levels, {(diff.max(-1) > 10).mean():.0%} of pixels by > 10"
+
+    resized = [resize_images(torch.from_numpy(f.copy()).permute(2, 0, 1)[None], policy_size)[0].permute(1, 2, 0).numpy()
+               for f in frames]  # fmt: skip
+    return (
+        f"MSAA {MSAA_DEFAULT} vs 0, one frame (shadows off): at {size[0]}x{size[1]} {compare(*frames)}; "
+        f"resized to {policy_size[0]}x{policy_size[1]} {compare(*resized)}"
+    )
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--task", default="transfer_cube")
@@ -69,6 +98,8 @@ def main() -> None:
             times = " | ".join(f"{c:.1f}" for c in cells)
             print(f"| {'on' if shadows else 'off'} | {samples} ({label}) | {times} |")
             physics.free()
+    print()
+    print(msaa_image_difference(task, args.camera, SIZES[1], (60, 80)))
 
 
 if __name__ == "__main__":
