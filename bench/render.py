@@ -25,7 +25,11 @@ from maeact.envs.assets import load_physics
 from maeact.envs.tasks import get_task
 
 SIZES = ((24, 32), (120, 160), (480, 640))
-MSAA_DEFAULT = 4  # the ALOHA scene's vis.quality.offsamples: what every collected dataset was rendered with
+
+
+def scene_samples(task) -> int:
+    """The scene's own multisampling (``vis.quality.offsamples``): what every collected dataset was rendered with."""
+    return int(load_physics(task.model_file, shadows=False).model.vis.quality.offsamples)
 
 
 def frame_ms(physics, camera: str, size: tuple[int, int], frames: int, scene_option=None) -> float:
@@ -49,7 +53,9 @@ def no_geoms_option():
     return option
 
 
-def msaa_image_difference(task, camera: str, size: tuple[int, int], policy_size: tuple[int, int]) -> str:
+def msaa_image_difference(
+    task, camera: str, size: tuple[int, int], policy_size: tuple[int, int], samples_default: int
+) -> str:
     """What turning multisampling off changes in a frame (shadows off): the mean absolute difference in 0-255
     levels and the share of pixels differing by more than 10, at the render size and after the processor's
     resize to a policy's input size (``maeact.processor.resize_images``)."""
@@ -59,7 +65,7 @@ def msaa_image_difference(task, camera: str, size: tuple[int, int], policy_size:
     from maeact.processor import resize_images
 
     frames = []
-    for samples in (MSAA_DEFAULT, 0):
+    for samples in (samples_default, 0):
         physics = load_physics(task.model_file, shadows=False, offscreen=size)
         physics.model.vis.quality.offsamples = samples
         frames.append(physics.render(height=size[0], width=size[1], camera_id=camera))
@@ -72,7 +78,7 @@ def msaa_image_difference(task, camera: str, size: tuple[int, int], policy_size:
     resized = [resize_images(torch.from_numpy(f.copy()).permute(2, 0, 1)[None], policy_size)[0].permute(1, 2, 0).numpy()
                for f in frames]  # fmt: skip
     return (
-        f"MSAA {MSAA_DEFAULT} vs 0, one frame (shadows off): at {size[0]}x{size[1]} {compare(*frames)}; "
+        f"MSAA {samples_default} vs 0, one frame (shadows off): at {size[0]}x{size[1]} {compare(*frames)}; "
         f"resized to {policy_size[0]}x{policy_size[1]} {compare(*resized)}"
     )
 
@@ -84,22 +90,23 @@ def main() -> None:
     parser.add_argument("--frames", type=int, default=40, help="timed frames per cell (median)")
     args = parser.parse_args()
     task = get_task(args.task)
+    default = scene_samples(task)
     head = ["shadows", "MSAA samples", *(f"{h}x{w}" for h, w in SIZES), f"{SIZES[1][0]}x{SIZES[1][1]}, no geoms"]
     print(f"# ms per frame (median of {args.frames}), task {args.task}, camera {args.camera}")
     print("| " + " | ".join(head) + " |")
     print("| --- |" + " --- |" * (len(head) - 1))
     for shadows in (False, True):
-        for samples in (MSAA_DEFAULT, 0):
+        for samples in (default, 0):
             physics = load_physics(task.model_file, shadows=shadows, offscreen=max(SIZES))
             physics.model.vis.quality.offsamples = samples
             cells = [frame_ms(physics, args.camera, size, args.frames) for size in SIZES]
             cells.append(frame_ms(physics, args.camera, SIZES[1], args.frames, no_geoms_option()))
-            label = "default" if samples == MSAA_DEFAULT else "off"
+            label = "default" if samples == default else "off"
             times = " | ".join(f"{c:.1f}" for c in cells)
             print(f"| {'on' if shadows else 'off'} | {samples} ({label}) | {times} |")
             physics.free()
     print()
-    print(msaa_image_difference(task, args.camera, SIZES[1], (60, 80)))
+    print(msaa_image_difference(task, args.camera, SIZES[1], (60, 80), default))
 
 
 if __name__ == "__main__":

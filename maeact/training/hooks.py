@@ -311,9 +311,6 @@ class EvaluateRollouts(_Hook):
         if self.every > 0 and self.state.due(self.every):
             self.rollout()
 
-    def pending_snapshot(self, step: int) -> Path:
-        return pending_snapshot(self.out, step)
-
     def redo_pending(self) -> None:
         """The rollout a stop signal cut short at this step in an earlier launch (the restored weights: the same
         episodes and figures as had it not been cut), continued from the episodes it had finished."""
@@ -328,7 +325,7 @@ class EvaluateRollouts(_Hook):
 
         folder = self.out / "eval" / f"step_{self.state.step}"
         tmp = self.out / ".rollout_snapshot.pt"
-        pending = self.pending_snapshot(self.state.step)
+        pending = pending_snapshot(self.out, self.state.step)
         self.state.pending_rollout = None
         try:
             with torch.random.fork_rng(devices=[]):
