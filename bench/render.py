@@ -11,7 +11,8 @@ shadow pass). The scene is the project's (`maeact.envs.assets.load_physics`), on
 (``vis.quality.offsamples`` is read when the GL context is made); the arms rest at the keyframe pose. Rendering
 settings change the images (the last line: how much turning multisampling off does, before and after the resize
 to a 60x80 policy input), so a dataset must be collected and evaluated under the same ones: the table is for
-choosing them before a collection, not for changing an existing dataset's. Run it alone: the core is measured.
+choosing them before a collection (`maeact collect --multisample 0`, which the policy's evaluation then reuses),
+not for changing an existing dataset's. Run it alone: the core is measured.
 """
 
 from __future__ import annotations
@@ -22,14 +23,10 @@ import time
 
 import maeact  # noqa: F401  (sets MUJOCO_GL before dm_control loads)
 from maeact.envs.assets import load_physics
+from maeact.envs.render import DEFAULT_MULTISAMPLE
 from maeact.envs.tasks import get_task
 
 SIZES = ((24, 32), (120, 160), (480, 640))
-
-
-def scene_samples(task) -> int:
-    """The scene's own multisampling (``vis.quality.offsamples``): what every collected dataset was rendered with."""
-    return int(load_physics(task.model_file, shadows=False).model.vis.quality.offsamples)
 
 
 def frame_ms(physics, camera: str, size: tuple[int, int], frames: int, scene_option=None) -> float:
@@ -66,8 +63,7 @@ def msaa_image_difference(
 
     frames = []
     for samples in (samples_default, 0):
-        physics = load_physics(task.model_file, shadows=False, offscreen=size)
-        physics.model.vis.quality.offsamples = samples
+        physics = load_physics(task.model_file, shadows=False, offscreen=size, multisample=samples)
         frames.append(physics.render(height=size[0], width=size[1], camera_id=camera))
         physics.free()
 
@@ -90,15 +86,14 @@ def main() -> None:
     parser.add_argument("--frames", type=int, default=40, help="timed frames per cell (median)")
     args = parser.parse_args()
     task = get_task(args.task)
-    default = scene_samples(task)
+    default = DEFAULT_MULTISAMPLE
     head = ["shadows", "MSAA samples", *(f"{h}x{w}" for h, w in SIZES), f"{SIZES[1][0]}x{SIZES[1][1]}, no geoms"]
     print(f"# ms per frame (median of {args.frames}), task {args.task}, camera {args.camera}")
     print("| " + " | ".join(head) + " |")
     print("| --- |" + " --- |" * (len(head) - 1))
     for shadows in (False, True):
         for samples in (default, 0):
-            physics = load_physics(task.model_file, shadows=shadows, offscreen=max(SIZES))
-            physics.model.vis.quality.offsamples = samples
+            physics = load_physics(task.model_file, shadows=shadows, offscreen=max(SIZES), multisample=samples)
             cells = [frame_ms(physics, args.camera, size, args.frames) for size in SIZES]
             cells.append(frame_ms(physics, args.camera, SIZES[1], args.frames, no_geoms_option()))
             label = "default" if samples == default else "off"

@@ -27,10 +27,12 @@ from tensordict import TensorDict, TensorDictBase
 from torch import Tensor
 
 from maeact.data.normalize import NormStats
+from maeact.envs.render import DEFAULT_MULTISAMPLE, RenderSettings
 from maeact.envs.tasks import get_task
 
-DEFAULT_RENDER = {"image_size": [480, 640], "shadows": True}
-"""How a task the training data did not describe is rendered: the reference's size, shadows on."""
+DEFAULT_RENDER = {"image_size": [480, 640], "shadows": True, "multisample": DEFAULT_MULTISAMPLE}
+"""How a task the training data did not describe is rendered: the reference's size, shadows on, the scene's 4x
+multisampling (also what a task's settings from before the multisample setting existed mean)."""
 
 
 POSE_DIM = 7
@@ -79,7 +81,7 @@ class PolicyProcessor:
     """[H, W] the policy sees (null: the rendered size)."""
     presence_flags: bool = False
     render: dict[str, dict] = field(default_factory=dict)
-    """task -> ``{"image_size": [H, W], "shadows": bool}`` of the training data's rendering."""
+    """task -> ``{"image_size": [H, W], "shadows": bool, "multisample": int}`` of the training data's rendering."""
 
     @cached_property
     def _slots(self) -> tuple[list[Tensor], Tensor]:
@@ -179,10 +181,11 @@ class PolicyProcessor:
         """Policy actions [B, ..., 14] -> raw joint targets, with the believed task's statistics."""
         return self.unnormalize_action(action, torch.full((action.shape[0],), belief, device=action.device))
 
-    def render_settings(self, task: str) -> tuple[tuple[int, int], bool]:
-        """(image size, shadows) of the training data of ``task`` (the reference's for an unseen task)."""
-        settings = self.render.get(task, DEFAULT_RENDER)
-        return tuple(settings["image_size"]), bool(settings["shadows"])
+    def render_settings(self, task: str) -> RenderSettings:
+        """How the training data of ``task`` was rendered (the reference's way for an unseen task)."""
+        settings = {**DEFAULT_RENDER, **self.render.get(task, {})}
+        height, width = settings["image_size"]
+        return RenderSettings((int(height), int(width)), bool(settings["shadows"]), int(settings["multisample"]))
 
     def _image(self, frame: Tensor) -> Tensor:
         if self.image_size is None or tuple(frame.shape[-2:]) == tuple(self.image_size):

@@ -61,8 +61,10 @@ def test_round_trip_rebuilds_the_policy_from_the_checkpoint_alone(tmp_path):
     policy, norm = write(tmp_path / "best.pt", recipe)
     loaded, loaded_recipe, loaded_processor = load_policy(tmp_path / "best.pt")
     loaded_stats = loaded_processor.stats
-    assert loaded_processor.render_settings("insertion") == ((60, 80), False)
-    assert loaded_processor.render_settings("transfer_cube") == ((480, 640), True)
+    # a task's settings written before multisampling was one read as the scene's 4 samples; an unseen task's are
+    # the reference's
+    assert loaded_processor.render_settings("insertion") == ((60, 80), False, 4)
+    assert loaded_processor.render_settings("transfer_cube") == ((480, 640), True, 4)
     assert not loaded.training
     assert loaded_recipe == recipe
     for key, value in policy.state_dict().items():

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import shutil
 
 import h5py
 import numpy as np
@@ -87,6 +88,29 @@ def test_other_settings_in_folder_is_an_error(tiny_cube, tmp_path):
     (folder / "meta.json").write_text((tiny_cube / "meta.json").read_text())
     with pytest.raises(CollectError, match="other settings"):
         collect("transfer_cube", 2, folder, seed=5, **TINY)
+
+
+def test_multisampling_is_a_dataset_setting(tiny_cube, tmp_path):
+    """``--multisample 0`` draws the same demonstration with other pixels and says so in meta.json, so the folder
+    is not extended with the default; a folder from before the setting existed reads as the scene's 4 samples."""
+    plain = tmp_path / "plain"
+    assert main(["collect", "--task", "transfer_cube", "--episodes", "1", "--out", str(plain), "--image-size",
+                 "24x32", "--no-shadows", "--multisample", "0"]) == 0  # fmt: skip
+    assert json.loads((plain / "meta.json").read_text())["settings"]["multisample"] == 0
+    ours, theirs = read_episode(plain / "episode_0.hdf5"), read_episode(tiny_cube / "episode_0.hdf5")
+    np.testing.assert_array_equal(ours.qpos, theirs.qpos)
+    assert (np.abs(ours.images["top"].astype(int) - theirs.images["top"]).max(-1) > 10).mean() > 0.01
+    with pytest.raises(CollectError, match="other settings"):
+        collect("transfer_cube", 1, plain, seed=0, **TINY)
+    with pytest.raises(CollectError, match="--multisample must be >= 0"):
+        collect("transfer_cube", 1, tmp_path / "bad", seed=0, multisample=-1, **TINY)
+    old = tmp_path / "old"
+    shutil.copytree(tiny_cube, old, ignore=shutil.ignore_patterns(".cache"))
+    meta = json.loads((old / "meta.json").read_text())
+    del meta["settings"]["multisample"]
+    (old / "meta.json").write_text(json.dumps(meta))
+    report = collect("transfer_cube", 2, old, seed=0, **TINY)
+    assert (report.written, report.skipped) == (0, 2)
 
 
 def test_too_few_successes_is_a_clear_error(tmp_path):

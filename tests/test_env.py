@@ -82,6 +82,9 @@ def test_model_files_ours_and_gym_alohas():
     assert "scene.xml" in model_assets()  # (and no name of ours shadows one of gym-aloha's: it would raise)
     with pytest.raises(FileNotFoundError, match=r"project's models .* gym_aloha assets"):
         asset_path("no_such_model.xml")
+    assert load_physics("bimanual_viperx_insertion.xml", multisample=0).model.vis.quality.offsamples == 0
+    with pytest.raises(ValueError, match="multisample must be >= 0"):
+        load_physics("bimanual_viperx_insertion.xml", multisample=-1)
     physics = load_physics("bimanual_viperx_end_effector_cube_to_bin.xml", shadows=False)
     assert physics.model.nmocap == 2 and physics.model.opt.timestep == pytest.approx(0.002)
     np.testing.assert_allclose(physics.model.eq_solimp[:, :3], [MOCAP_WELD_SOLIMP] * 2)

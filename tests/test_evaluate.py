@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import matplotlib.image
@@ -331,6 +332,22 @@ def test_eval_fast_path_runs_records_and_stays_deterministic(image_ckpt, tmp_pat
     assert [e["digest"] for e in fast["episodes"]] == [e["digest"] for e in again["episodes"]]
     with pytest.raises(ValueError, match="amp must be true, false or auto"):
         evaluate(image_ckpt, amp="fast", **kwargs)
+
+
+def test_evaluation_renders_with_the_training_data_multisampling(image_ckpt, tmp_path):
+    """The processor's render settings reach the evaluation env: the same weights whose data was drawn without
+    multisampling see other pixels, so play another episode."""
+    from maeact.checkpoint import load_policy
+
+    policy, recipe, processor = load_policy(image_ckpt)
+    render = {task: {**settings, "multisample": 0} for task, settings in processor.render.items()}
+    plain = save_checkpoint(tmp_path / "plain.pt", recipe=recipe, policy=policy,
+                            processor=dataclasses.replace(processor, render=render), step=0)  # fmt: skip
+    assert load_policy(plain)[2].render_settings("transfer_cube").multisample == 0
+    kwargs = {"episodes": 1, "seeds": 1, "max_steps": 6, "temporal_ensemble": "on", "progress": False}
+    drawn = [evaluate(ckpt, out=tmp_path / name, **kwargs)["episodes"][0]["digest"]
+             for name, ckpt in (("msaa", image_ckpt), ("plain", plain))]  # fmt: skip
+    assert drawn[0] != drawn[1]
 
 
 def test_deployed_policy_under_bf16_acts_in_fp32(image_ckpt):

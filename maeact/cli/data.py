@@ -6,6 +6,7 @@ import argparse
 from pathlib import Path
 
 from maeact.cli.args import at_least, camera_map, comma_list, image_size, shard
+from maeact.envs.render import DEFAULT_MULTISAMPLE
 
 
 # -- collect ---------------------------------------------------------------------------------------------------
@@ -22,6 +23,13 @@ def add_collect(sub) -> None:
     p.add_argument("--seed", type=at_least(0), default=0, help="episode seeds are seed, seed+1, ... (default 0)")
     p.add_argument("--keep-failed", action="store_true", help="keep episodes whose replay fails")
     p.add_argument("--no-shadows", dest="shadows", action="store_false", help="render without shadows (~3x faster)")
+    p.add_argument(
+        "--multisample",
+        type=at_least(0),
+        default=DEFAULT_MULTISAMPLE,
+        help=f"samples per pixel (default {DEFAULT_MULTISAMPLE}, the scene's; 0: a 120x160 frame ~2x faster, edges "
+        "change; evaluation renders as the data was)",
+    )
     p.add_argument(
         "--no-compression",
         dest="compression",
@@ -55,6 +63,7 @@ def _run_collect(args: argparse.Namespace) -> None:
         seed=args.seed,
         keep_failed=args.keep_failed,
         shadows=args.shadows,
+        multisample=args.multisample,
         compression=args.compression,
         max_attempts=args.max_attempts,
         shard=args.shard,

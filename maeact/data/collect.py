@@ -26,6 +26,7 @@ import maeact
 from maeact.data.atomic import sweep_temp_files, write_json
 from maeact.data.hdf5 import EpisodeFileError, episode_path, read_episode, write_episode
 from maeact.data.scripted_episode import ScriptedDemo
+from maeact.envs.render import DEFAULT_MULTISAMPLE
 from maeact.envs.tasks import get_task
 from maeact.pool import spawn_pool
 
@@ -45,6 +46,7 @@ class CollectSettings:
     cameras: tuple[str, ...]
     shadows: bool
     compression: str | None = "gzip"
+    multisample: int = DEFAULT_MULTISAMPLE
 
     def as_json(self) -> dict:
         d = asdict(self)
@@ -102,6 +104,7 @@ def _demo(settings: CollectSettings) -> ScriptedDemo:
             cameras=settings.cameras,
             image_size=settings.image_size,
             shadows=settings.shadows,
+            multisample=settings.multisample,
         )
     return _DEMO[settings]
 
@@ -157,7 +160,8 @@ def _load_meta(out: Path, settings: CollectSettings) -> list[Attempt]:
         meta = json.loads(meta_path.read_text())
     except json.JSONDecodeError:
         raise CollectError(f"{meta_path} is corrupt; delete it (episodes are re-screened, files kept)") from None
-    if meta.get("settings") != settings.as_json():
+    # a folder collected before the multisample setting existed was rendered with the scene's 4 samples
+    if {"multisample": DEFAULT_MULTISAMPLE, **meta.get("settings", {})} != settings.as_json():
         raise CollectError(
             f"{out} holds episodes collected with other settings ({meta.get('settings')}); "
             "use another --out folder or delete this one"
@@ -200,6 +204,7 @@ def collect(
     seed: int = 0,
     keep_failed: bool = False,
     shadows: bool = True,
+    multisample: int = DEFAULT_MULTISAMPLE,
     compression: str | None = "gzip",
     max_attempts: int | None = None,
     progress: bool = True,
@@ -208,6 +213,8 @@ def collect(
     """Collect `episodes` scripted demonstrations of `task` into `out` (see the module docstring).
 
     Args:
+        multisample: samples per pixel of the render (0: none, a 120x160 frame ~2x faster in software GL; the
+            policy's evaluation renders as its data was, from meta.json).
         max_attempts: cap on screened episodes (default ``2 * episodes + 10``); fewer good ones is an error.
         shard: ``(i, n)``: screen every attempt (cheap, no rendering, so every shard agrees on which attempts
             become episode 0, 1, ...) but record only the episodes whose index is ``i`` modulo ``n``. The shards'
@@ -227,7 +234,9 @@ def collect(
     out.mkdir(parents=True, exist_ok=True)
     sweep_temp_files(out)  # what a killed run's interrupted writes left
     size = (int(image_size[0]), int(image_size[1]))
-    settings = CollectSettings(task, int(seed), size, tuple(cameras), shadows, compression)
+    if multisample < 0:
+        raise CollectError(f"--multisample must be >= 0 samples per pixel, got {multisample}")
+    settings = CollectSettings(task, int(seed), size, tuple(cameras), shadows, compression, int(multisample))
     attempts = _load_meta(out, settings)
     cap = max_attempts or 2 * episodes + 10
     pool = spawn_pool(workers) if workers > 1 else None

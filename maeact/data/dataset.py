@@ -288,6 +288,7 @@ def _render_settings(folder: Path) -> dict:
         return {
             "image_size": list(settings.get("image_size", DEFAULT_RENDER["image_size"])),
             "shadows": bool(settings.get("shadows", DEFAULT_RENDER["shadows"])),
+            "multisample": int(settings.get("multisample", DEFAULT_RENDER["multisample"])),
         }
     return dict(DEFAULT_RENDER)
 

@@ -8,6 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from maeact.data.hdf5 import Episode
+from maeact.envs.render import DEFAULT_MULTISAMPLE
 from maeact.envs.sim import Sim
 from maeact.envs.tasks import TaskSpec
 
@@ -91,11 +92,12 @@ class ScriptedDemo:
         cameras: Sequence[str] = ("top",),
         image_size: tuple[int, int] = (480, 640),
         shadows: bool = True,
+        multisample: int = DEFAULT_MULTISAMPLE,
     ):
         self.task = task
         self.ee = Sim(task, end_effector=True)
         self.blind = Sim(task)
-        self.camera_sim = Sim(task, cameras=cameras, image_size=image_size, shadows=shadows)
+        self.camera_sim = Sim(task, cameras=cameras, image_size=image_size, shadows=shadows, multisample=multisample)
 
     def run(self, seed: int, *, record: bool) -> ScriptedResult:
         traj, ee_max = joint_trajectory(self.ee, seed)

@@ -12,6 +12,7 @@ from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Binary, Bounded, Composite, Unbounded
 from torchrl.envs import EnvBase
 
+from maeact.envs.render import DEFAULT_MULTISAMPLE
 from maeact.envs.robot import ACTION_DIM
 from maeact.envs.sim import Sim
 from maeact.envs.tasks import TaskSpec, get_task
@@ -40,6 +41,7 @@ class AlohaEnv(EnvBase):
         cameras: cameras to render; empty for state-only observations (fastest).
         image_size: (height, width) of every image.
         shadows: render shadows (~3x slower in software GL).
+        multisample: samples per pixel (0: none, ~2x faster at 120x160; render as the training data was).
         max_steps: episode length; defaults to the task's (400).
         seed: seed of the object-placement generator.
 
@@ -58,13 +60,14 @@ class AlohaEnv(EnvBase):
         cameras: Sequence[str] = ("top",),
         image_size: tuple[int, int] = (480, 640),
         shadows: bool = True,
+        multisample: int = DEFAULT_MULTISAMPLE,
         max_steps: int | None = None,
         seed: int | None = None,
         device: str | torch.device = "cpu",
     ):
         super().__init__(device=device, batch_size=torch.Size([]))
         self.task = get_task(task) if isinstance(task, str) else task
-        self.sim = Sim(self.task, cameras=cameras, image_size=image_size, shadows=shadows)
+        self.sim = Sim(self.task, cameras=cameras, image_size=image_size, shadows=shadows, multisample=multisample)
         self.max_steps = int(max_steps or self.task.episode_len)
         self.rng = np.random.default_rng(seed)
         self._t = 0

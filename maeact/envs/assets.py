@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 from dm_control import mujoco as dm_mujoco
 
+from maeact.envs.render import DEFAULT_MULTISAMPLE
 from maeact.envs.robot import N_SUBSTEPS, PHYSICS_DT
 
 MOCAP_WELD_SOLIMP = (0.9, 0.95, 0.001)
@@ -63,14 +64,24 @@ def model_assets() -> dict[str, bytes]:
     return {**theirs, **ours}
 
 
-def load_physics(filename: str, *, shadows: bool = True, offscreen: tuple[int, int] = (480, 640)):
+def load_physics(
+    filename: str,
+    *,
+    shadows: bool = True,
+    offscreen: tuple[int, int] = (480, 640),
+    multisample: int = DEFAULT_MULTISAMPLE,
+):
     """Load a model as dm_control Physics, with the project's fixes applied.
 
     Args:
         filename: model file, the project's or gym-aloha's (see :func:`asset_path`).
         shadows: keep the one shadow-casting light (shadows cost ~3x in software GL).
         offscreen: largest (height, width) that will be rendered.
+        multisample: samples per pixel (0: none; a 120x160 frame ~2x faster in software GL, results/bench/render.txt,
+            but edges change, so it is a dataset's render setting that its evaluation reuses, like shadows).
     """
+    if multisample < 0:
+        raise ValueError(f"multisample must be >= 0 samples per pixel, got {multisample}")
     path = asset_path(filename)
     if path.parent == models_dir():
         physics = dm_mujoco.Physics.from_xml_string(path.read_text(), assets=model_assets())
@@ -86,6 +97,7 @@ def load_physics(filename: str, *, shadows: bool = True, offscreen: tuple[int, i
         model.light_castshadow[:] = 0
     elif max(offscreen) < 480:
         model.vis.quality.shadowsize = 1024  # the 4096 shadow map dominates small renders (~55 -> ~35 ms)
+    model.vis.quality.offsamples = int(multisample)
     height, width = offscreen
     model.vis.global_.offheight = max(int(model.vis.global_.offheight), height)
     model.vis.global_.offwidth = max(int(model.vis.global_.offwidth), width)

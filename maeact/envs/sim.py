@@ -12,6 +12,7 @@ import numpy as np
 
 from maeact.envs import robot
 from maeact.envs.assets import load_physics, step_physics
+from maeact.envs.render import DEFAULT_MULTISAMPLE
 from maeact.envs.rewards import ContactChecker
 from maeact.envs.tasks import TaskSpec
 
@@ -25,6 +26,7 @@ class Sim:
         cameras: cameras rendered into each observation (none: no rendering at all).
         image_size: (height, width) of every rendered image.
         shadows: render shadows (about 3x slower in software GL).
+        multisample: samples per pixel of the render (:func:`~maeact.envs.assets.load_physics`).
     """
 
     def __init__(
@@ -35,6 +37,7 @@ class Sim:
         cameras: Sequence[str] = (),
         image_size: tuple[int, int] = (480, 640),
         shadows: bool = True,
+        multisample: int = DEFAULT_MULTISAMPLE,
     ):
         unknown = [c for c in cameras if c not in task.cameras]
         if unknown:
@@ -44,7 +47,7 @@ class Sim:
         self.cameras = tuple(cameras)
         self.image_size = (int(image_size[0]), int(image_size[1]))
         model_file = task.ee_model_file if end_effector else task.model_file
-        self.physics = load_physics(model_file, shadows=shadows, offscreen=self.image_size)
+        self.physics = load_physics(model_file, shadows=shadows, offscreen=self.image_size, multisample=multisample)
         model = self.physics.model
         self._object_adr = [int(model.jnt_qposadr[model.name2id(j, "joint")]) for j in task.objects]
         self._contacts = ContactChecker(self.physics, task.contact_groups())

@@ -121,7 +121,7 @@ def evaluate(
     oracle = {"task_oracle": True} if task_oracle else {}  # reports without the diagnostic stay as they were
     jobs = []
     for task in tasks:
-        size, shade = processor.render_settings(task)
+        size, shade, samples = processor.render_settings(task)
         size = render_size or size
         shade = shadows if shadows is not None else shade
         for te in modes:
@@ -129,8 +129,9 @@ def evaluate(
                 for i in range(episodes):
                     rec = te == modes[0] and s == seed_list[0] and i < record
                     job = EpisodeJob(
-                        ckpt, task, s, i, te, tuple(size), shade, max_steps, rec, **fast, **execution[te], **oracle
-                    )
+                        ckpt, task, s, i, te, tuple(size), shade, max_steps, rec, **fast, **execution[te], **oracle,
+                        multisample=samples,
+                    )  # fmt: skip
                     jobs.append(job)
     if shard is not None:
         index, count = shard
@@ -267,9 +268,9 @@ def record_episode(
 
     payload = read_checkpoint(ckpt)
     recipe = recipe_from_dict(payload["recipe"])
-    size, shadows = PolicyProcessor.from_state_dict(payload["processor"]).render_settings(episode["task"])
+    size, shadows, samples = PolicyProcessor.from_state_dict(payload["processor"]).render_settings(episode["task"])
     job = EpisodeJob(str(ckpt), episode["task"], episode["seed"], episode["episode"], episode["temporal_ensemble"],
-                     tuple(size), shadows, max_steps, record=True,
+                     tuple(size), shadows, max_steps, record=True, multisample=samples,
                      **inference_settings(recipe, amp, channels_last),
                      **({"ensemble_k": ensemble_k} if episode["temporal_ensemble"]
                         else {"execute_steps": execute_steps}),

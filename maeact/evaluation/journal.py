@@ -8,8 +8,8 @@ report equals an uninterrupted one. The journal is removed once ``eval.json`` is
 
 Trust rules: the first line names the checkpoint's sha256, and a journal of another checkpoint is ignored (and
 replaced); an episode is reused only for a job equal in every field (task, seed, episode, mode, render size,
-shadows, episode length, precision); a line torn by a kill is dropped. Recorded episodes always rerun (their
-frames are not journalled).
+shadows, multisampling, episode length, precision); a line torn by a kill is dropped. Recorded episodes always
+rerun (their frames are not journalled).
 
 The header also counts the evaluation's episodes and each line carries the time it finished, so `maeact status`
 can say how far a running evaluation is and when it will end (`maeact.evaluation.progress`).

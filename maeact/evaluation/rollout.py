@@ -17,6 +17,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import torch
 
+from maeact.envs.render import DEFAULT_MULTISAMPLE
 from maeact.envs.tasks import get_task
 from maeact.modules.executors import ACT_ENSEMBLE_K
 
@@ -76,6 +77,8 @@ class EpisodeJob:
     """Without the ensemble, steps of each chunk played before the next query (None: the whole chunk)."""
     task_oracle: bool = False
     """The true task routes the decoder instead of the prototype's belief (`maeact.modules.oracle`)."""
+    multisample: int = DEFAULT_MULTISAMPLE
+    """Samples per pixel of the render, as the training data's (`maeact.envs.render`)."""
 
 
 @dataclass
@@ -125,8 +128,8 @@ class RolloutWorker:
         assert self._policy is not None
         return self._policy
 
-    def env(self, task: str, cameras: tuple[str, ...], size, shadows: bool, max_steps):
-        key = (task, cameras, size, shadows, max_steps)
+    def env(self, task: str, cameras: tuple[str, ...], size, shadows: bool, multisample: int, max_steps):
+        key = (task, cameras, size, shadows, multisample, max_steps)
         if key not in self._envs:
             from maeact.envs.aloha import AlohaEnv
             from maeact.processor import DEFAULT_RENDER
@@ -136,6 +139,7 @@ class RolloutWorker:
                 cameras=cameras,
                 image_size=size or tuple(DEFAULT_RENDER["image_size"]),
                 shadows=shadows,
+                multisample=multisample,
                 max_steps=max_steps,
             )
         return self._envs[key]
@@ -152,7 +156,7 @@ class RolloutWorker:
         cameras = tuple(recipe.model.cameras) if recipe.model.observation == "images" else ()
         if job.record and not cameras:
             cameras = ("top",)
-        env = self.env(job.task, cameras, job.render_size, job.shadows, job.max_steps)
+        env = self.env(job.task, cameras, job.render_size, job.shadows, job.multisample, job.max_steps)
         tasks = list(recipe.data.tasks)
         true_task = tasks.index(job.task) if job.task in tasks else -1
         deployed = DeployedPolicy(policy, recipe, processor, job.task, temporal_ensemble=job.temporal_ensemble,

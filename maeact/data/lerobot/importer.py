@@ -31,6 +31,7 @@ from maeact.data.lerobot.layout import (
     require_backends,
 )
 from maeact.data.progress import progress_bar
+from maeact.envs.render import DEFAULT_MULTISAMPLE
 from maeact.envs.robot import ACTION_DIM, CONTROL_DT
 from maeact.envs.tasks import get_task
 
@@ -132,6 +133,7 @@ class _ImportPlan:
                 "cameras": list(self.cameras),
                 "shadows": True,
                 "compression": "gzip",
+                "multisample": DEFAULT_MULTISAMPLE,
             },
             "source": {
                 "lerobot": str(self.source.root.resolve()),
