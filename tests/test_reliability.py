@@ -563,3 +563,40 @@ def test_every_bad_input_is_one_clean_line(bad_inputs):
     assert not failures, "\n".join(failures)
     for name in ("truncated", "random", "nan", "shape"):
         assert not list((tmp / f"cache_{name}").glob("*.building*")), f"{name}: a failed cache build left files"
+
+
+def test_ddp_ranks_agree_on_a_cut_selection_rollout_redo(tiny_dataset_root, tmp_path):
+    """Under torchrun rank 0 alone rolls out; a stop signal that cuts the resumed run's redo of a cut rollout
+    must stop every rank (the other ranks would otherwise train on, their first gradient all-reduce waiting for
+    a rank that left). Two gloo processes: cut at step 4, the redo cut again, then the run ends as it should."""
+    out = tmp_path / "ddp"
+    torchrun = [sys.executable, "-m", "torch.distributed.run", "--standalone", "--nproc_per_node", "2"]
+    cmd = [*torchrun, "-m", "maeact.cli", "train", "recipe=mini/mae_act_ukh", *TRAIN, *ROLLOUTS,
+           "train.eval_episodes=3", f"data.root={tiny_dataset_root}", f"data.cache_dir={tmp_path / 'cache'}",
+           f"out={out}", "resume=true"]  # fmt: skip
+    journal = out / "eval" / "step_4" / "episodes.journal.jsonl"
+
+    def episodes_done() -> int:
+        return sum(map(_is_json, journal.read_text().splitlines()[1:])) if journal.is_file() else 0
+
+    for _ in range(2):  # the first launch's rollout at step 4 is cut, then the redo
+        before = episodes_done()
+        proc = subprocess.Popen(cmd, env=_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        deadline = time.monotonic() + 120
+        while episodes_done() <= before:
+            assert proc.poll() is None and time.monotonic() < deadline, "the rollout never started"
+            time.sleep(0.01)
+        proc.send_signal(signal.SIGTERM)  # torchrun forwards it to both ranks
+        stderr = proc.communicate(timeout=90)[1]
+        assert "stopped by SIGTERM at step 4/8" in stderr, stderr[-3000:]
+        assert "\nerror: " not in stderr, stderr[-3000:]  # e.g. a rank's "Connection closed by peer"
+        last = read_checkpoint(out / "last.pt")
+        assert last["step"] == 4 and last["extra"]["pending_rollout"] == 4
+        assert episodes_done() < 6 and not (out / "eval" / "step_4" / "eval.json").exists()
+    done = subprocess.run(cmd, env=_env(), capture_output=True, text=True, timeout=180)
+    assert done.returncode == 0, done.stderr[-3000:]
+    last = read_checkpoint(out / "last.pt")
+    assert last["step"] == 8 and last["extra"]["pending_rollout"] is None and len(last["rng"]) == 2
+    for step in (4, 8):
+        report = json.loads((out / "eval" / f"step_{step}" / "eval.json").read_text())
+        assert len(report["episodes"]) == 6

@@ -198,13 +198,16 @@ def train(recipe: RecipeConfig, *, progress: bool = True) -> Path:
 
 def _redo_pending_rollout(run: TrainingRun) -> None:
     """Before training on: the selection rollout a stop signal cut short at the restored step (rank 0), then
-    ``last.pt`` again (a collective), so that it says the rollout is done, or still pending if cut short again."""
+    ``last.pt`` again (a collective), so that it says the rollout is done, or still pending if cut short again.
+    Every rank takes rank 0's outcome: had the redo been cut again, a rank that trained on would wait in its first
+    gradient all-reduce for rank 0, which stops."""
     if run.rollouts is not None:
         run.rollouts.redo_pending()
     else:  # other ranks (rank 0 rolls out), or a resume with train.eval_every=0
         run.state.pending_rollout = None
         if run.dist.is_main:  # the cut rollout's snapshot will not be needed
             discard_pending_snapshots(run.out)
+    run.state.pending_rollout = run.dist.gather(run.state.pending_rollout)[0]
     assert run.writer is not None
     run.writer("last.pt")
 
