@@ -25,6 +25,8 @@
 # variant's four rows (seed 0; an estimated ~7 h a separate and ~14 h a unified row there), one queue per core;
 # then presence flags' third seed and, in queue B, the screen of ACT (Unified) + task heads at 12000 steps (MAE-ACT
 # U+H keeps insertion and U does not: do the heads do it without the mixture queries?).
+# Done 2026-12-24 on a 2-core Zen 5 (bf16 + channels-last): the image variant's four rows (seed 0), results in
+# results/cpu-study-2/README.md. Left: MAE-ACT images' last.pt, presence flags' third seed, the ACT + H screen.
 # Every row also evaluates last.pt when the selection picked an earlier step (ALSO_LAST=1).
 set -euo pipefail
 cd "$(dirname "$0")/.."
