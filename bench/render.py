@@ -86,22 +86,21 @@ def main() -> None:
     parser.add_argument("--frames", type=int, default=40, help="timed frames per cell (median)")
     args = parser.parse_args()
     task = get_task(args.task)
-    default = DEFAULT_MULTISAMPLE
     head = ["shadows", "MSAA samples", *(f"{h}x{w}" for h, w in SIZES), f"{SIZES[1][0]}x{SIZES[1][1]}, no geoms"]
     print(f"# ms per frame (median of {args.frames}), task {args.task}, camera {args.camera}")
     print("| " + " | ".join(head) + " |")
     print("| --- |" + " --- |" * (len(head) - 1))
     for shadows in (False, True):
-        for samples in (default, 0):
+        for samples in (DEFAULT_MULTISAMPLE, 0):
             physics = load_physics(task.model_file, shadows=shadows, offscreen=max(SIZES), multisample=samples)
             cells = [frame_ms(physics, args.camera, size, args.frames) for size in SIZES]
             cells.append(frame_ms(physics, args.camera, SIZES[1], args.frames, no_geoms_option()))
-            label = "default" if samples == default else "off"
+            label = "default" if samples == DEFAULT_MULTISAMPLE else "off"
             times = " | ".join(f"{c:.1f}" for c in cells)
             print(f"| {'on' if shadows else 'off'} | {samples} ({label}) | {times} |")
             physics.free()
     print()
-    print(msaa_image_difference(task, args.camera, SIZES[1], (60, 80), default))
+    print(msaa_image_difference(task, args.camera, SIZES[1], (60, 80), DEFAULT_MULTISAMPLE))
 
 
 if __name__ == "__main__":

@@ -161,7 +161,7 @@ def _load_meta(out: Path, settings: CollectSettings) -> list[Attempt]:
     except json.JSONDecodeError:
         raise CollectError(f"{meta_path} is corrupt; delete it (episodes are re-screened, files kept)") from None
     # a folder collected before the multisample setting existed was rendered with the scene's 4 samples
-    if {"multisample": DEFAULT_MULTISAMPLE, **meta.get("settings", {})} != settings.as_json():
+    if {"multisample": DEFAULT_MULTISAMPLE, **(meta.get("settings") or {})} != settings.as_json():
         raise CollectError(
             f"{out} holds episodes collected with other settings ({meta.get('settings')}); "
             "use another --out folder or delete this one"

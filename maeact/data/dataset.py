@@ -283,14 +283,9 @@ def _process_alive(pid: int) -> bool:
 def _render_settings(folder: Path) -> dict:
     """How the task's episodes were rendered (``maeact collect`` records it in meta.json; else the reference's)."""
     meta = folder / "meta.json"
-    if meta.is_file():
-        settings = json.loads(meta.read_text()).get("settings", {})
-        return {
-            "image_size": list(settings.get("image_size", DEFAULT_RENDER["image_size"])),
-            "shadows": bool(settings.get("shadows", DEFAULT_RENDER["shadows"])),
-            "multisample": int(settings.get("multisample", DEFAULT_RENDER["multisample"])),
-        }
-    return dict(DEFAULT_RENDER)
+    settings = (json.loads(meta.read_text()).get("settings") or {}) if meta.is_file() else {}
+    # a setting the folder does not record (older collections, other sources) is the reference's
+    return {key: settings.get(key, default) for key, default in DEFAULT_RENDER.items()}
 
 
 def _load_or_compute_stats(
