@@ -7,7 +7,7 @@
 
 ``fixture`` writes a tiny dataset with LeRobot's own writer (`LeRobotDataset.create`, `add_frame`,
 `save_episode`, `finalize`) whose values follow a formula, and the formula's constants next to it
-(``<folder>.expected.json``), for tests/test_lerobot.py to import. ``check`` opens a ``maeact export-lerobot``
+(``<folder>.expected.json``), for tests/data/test_lerobot.py to import. ``check`` opens a ``maeact export-lerobot``
 folder with LeRobot's `LeRobotDataset` and compares every frame to the source episode files; it prints one line
 per episode and a summary, and exits non-zero on a mismatch.
 """

@@ -44,7 +44,7 @@ def pytest_collection_modifyitems(config, items) -> None:
 def _collect_tiny(root: Path) -> None:
     # Two worker processes, one episode each: the other xdist worker is usually blocked on the lock meanwhile, so
     # its core renders instead of idling (93.5 -> 48.6 s alone on 2 cores; the files are the same for any number
-    # of workers, tests/test_collect.py).
+    # of workers, tests/data/test_collect.py).
     for task in ("transfer_cube", "insertion"):
         collect(task, 2, root / f"sim_{task}_scripted", seed=0, workers=2, **TINY)
 
@@ -56,7 +56,7 @@ def tiny_dataset_root(tmp_path_factory, worker_id) -> Path:
     Collected once per test run, not once per xdist worker (1600 rendered frames, ~50-95 s here): the first worker
     to get here collects it under a lock in the run's shared temp folder (above the workers' own), the others wait
     and use the same files. Tests read the episodes; a dataset cache built beside them under ``.cache`` is safe to
-    share, its builds being atomic (tests/test_dataset.py).
+    share, its builds being atomic (tests/data/test_dataset.py).
     """
     base = tmp_path_factory.getbasetemp()
     root = (base if worker_id == "master" else base.parent) / "tiny_data"  # "master": not under xdist

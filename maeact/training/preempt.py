@@ -6,7 +6,7 @@ records the signal; :class:`StopOnSignal`, the last hook after each step, writes
 the Trainer to stop (``Trainer.request_stop``), and :func:`maeact.training.train` then raises
 :class:`TrainingStopped`. A second signal acts at once, as if no handler were installed; a signal the process
 inherited as ignored (SIGINT under ``nohup`` or ``cmd &`` from a script) stays ignored. A resume from that
-``last.pt`` continues bit-identically (tests/test_reliability.py).
+``last.pt`` continues bit-identically (tests/training/test_reliability.py).
 """
 
 from __future__ import annotations

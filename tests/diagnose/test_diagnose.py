@@ -24,11 +24,10 @@ from maeact.diagnose import DIAGNOSTICS, load_diagnostic
 from maeact.diagnose.harness import INPUT_FLAGS
 from maeact.evaluation import SELECTION_SEED_BASE, evaluate
 from maeact.modules import build_policy
+from tests.conftest import TINY_MAE_ACT
+from tests.scripts import ROOT, fresh_python
 
-from .conftest import TINY_MAE_ACT
-from .scripts import fresh_python
-
-FIXTURES = Path(__file__).parent / "fixtures" / "diagnose"
+FIXTURES = ROOT / "tests" / "fixtures" / "diagnose"
 CKPT = "tiny_row/seed0/best_success.pt"
 CASES: dict[str, list[str]] = {
     stem: line.replace("CKPT", CKPT).split()

@@ -10,8 +10,7 @@ from maeact.config import RECIPES_DIR, load_recipe
 from maeact.losses import build_loss
 from maeact.modules import build_policy
 from maeact.recipe_list import format_recipe_list, list_recipes, recipe_description, study_recipes
-
-from .scripts import fresh_python
+from tests.scripts import fresh_python
 
 BOTH = ["transfer_cube", "insertion"]
 # paper row -> (data.tasks, model.queries, model.heads, loss.latent); DESIGN.md "The ablation space"
@@ -31,7 +30,7 @@ ROWS = {
 NAMES = [name for name, _ in list_recipes()]
 LISTED = dict(list_recipes())
 MINI = [name for name in NAMES if name.startswith("mini/") and not name.endswith("_six")]
-"""The paper's rows at CPU scale (the six-task recipes, ``mini/*_six``, are tests/test_six_tasks.py's)."""
+"""The paper's rows at CPU scale (the six-task recipes, ``mini/*_six``, are tests/envs/test_six_tasks.py's)."""
 
 
 def ablation(name: str) -> tuple:

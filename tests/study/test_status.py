@@ -19,9 +19,8 @@ from maeact.evaluation.journal import EpisodeJournal, exclusive_folder, job_key
 from maeact.status import RUN_LOCK, RunStatus, find_runs, format_status, run_status, step_times
 from maeact.training import train
 from maeact.training.lock import LOCK_NAME, RunFolderLock
-
-from .conftest import TINY_MAE_ACT
-from .scripts import fresh_python
+from tests.conftest import TINY_MAE_ACT
+from tests.scripts import fresh_python
 
 TINY = [*TINY_MAE_ACT, "train.device=cpu", "train.num_threads=1", "train.log_every=1", "train.val_batches=1",
         "train.steps=4", "train.eval_every=2", "train.eval_episodes=1", "train.eval_max_steps=5",

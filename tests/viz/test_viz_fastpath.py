@@ -8,9 +8,8 @@ import pytest
 
 from maeact.config import load_recipe
 from maeact.evaluation import evaluate
+from tests.conftest import TINY_MODEL
 from viz import fastpath
-
-from .conftest import TINY_MODEL
 
 
 def test_wilson_interval():

@@ -8,7 +8,7 @@ import os
 import subprocess
 import sys
 
-from .scripts import ROOT
+from tests.scripts import ROOT
 
 
 def test_gpu_check_runs_end_to_end_on_the_cpu_at_toy_size(tiny_dataset_root, tmp_path):

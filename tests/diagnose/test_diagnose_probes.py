@@ -1,5 +1,5 @@
 """maeact.diagnose's probes on states, gradients and episodes whose answer is known (the harness and the CLI:
-tests/test_diagnose.py)."""
+tests/diagnose/test_diagnose.py)."""
 
 from __future__ import annotations
 
@@ -23,8 +23,7 @@ from maeact.evaluation import evaluate
 from maeact.evaluation.rollout import start_objects
 from maeact.modules import build_policy
 from maeact.training.stepper import mean_pairwise_cosine
-
-from .conftest import TINY_MODEL
+from tests.conftest import TINY_MODEL
 
 
 # -- closest_approach ----------------------------------------------------------------------------------------

@@ -19,8 +19,8 @@ from maeact.modules import build_policy
 from maeact.modules.oracle import with_task_oracle
 from maeact.modules.summary import parameter_table
 from maeact.processor import POSE_DIM, object_kinds
-
-from .conftest import TINY, TINY_MODEL
+from tests.conftest import TINY, TINY_MODEL
+from tests.scripts import ROOT
 
 SIX = list(TASKS)
 SIX_STUDY = "studies/six-tasks/recipes/"
@@ -69,7 +69,7 @@ def _code_strings(path: Path) -> set[str]:
 
 def test_no_task_is_named_in_code_outside_the_registry():
     """Adding a task is one ``register(...)`` in envs/: the framework (package, viz) never branches on a name."""
-    root = Path(__file__).resolve().parents[1]
+    root = ROOT
     files = [
         f
         for folder in ("maeact", "viz")

@@ -109,8 +109,7 @@ def test_per_task_statistics_follow_the_policys_belief_at_deployment(tiny_datase
     from maeact.checkpoint import load_policy
     from maeact.deploy import DeployedPolicy
     from maeact.training import train
-
-    from .conftest import TINY_MAE_ACT
+    from tests.conftest import TINY_MAE_ACT
 
     recipe = load_recipe(None, [*TINY_MAE_ACT, f"data.root={tiny_dataset_root}", f"data.cache_dir={tmp_path / 'c'}",
                                 f"out={tmp_path / 'run'}", "data.qpos_normalization=per_task",

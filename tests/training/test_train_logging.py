@@ -3,8 +3,7 @@
 from __future__ import annotations
 
 from maeact.config import load_recipe
-
-from .conftest import TINY_MODEL
+from tests.conftest import TINY_MODEL
 
 
 def test_wandb_offline_logging(tiny_dataset_root, tmp_path):

@@ -13,8 +13,7 @@ from maeact.cli import main
 from maeact.data.collect import CollectError, collect
 from maeact.data.hdf5 import list_episodes, read_episode
 from maeact.envs.tasks import TASKS
-
-from .conftest import TINY
+from tests.conftest import TINY
 
 
 def _arrays(path):

@@ -21,8 +21,7 @@ from maeact.training.ema import EMAWeights
 from maeact.training.hooks import SaveCheckpoints
 from maeact.training.schedule import lr_factor
 from maeact.training.stepper import pcgrad
-
-from .conftest import TINY_MAE_ACT
+from tests.conftest import TINY_MAE_ACT
 
 TINY = [*TINY_MAE_ACT, "loss.latent=true", "train.lr=1e-3", "train.lr_backbone=1e-3", "train.device=cpu",
         "train.num_threads=1", "train.log_every=1", "train.val_batches=1"]  # fmt: skip

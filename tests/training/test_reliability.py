@@ -35,8 +35,7 @@ from maeact.modules import build_policy
 from maeact.training.hooks import RunState, truncate_scalars
 from maeact.training.lock import RunFolderLock
 from maeact.training.preempt import TrainingStopped, stop_on_signals
-
-from .conftest import TINY_MAE_ACT
+from tests.conftest import TINY_MAE_ACT
 
 MAEACT = [sys.executable, "-m", "maeact.cli"]
 CKPT_EVERY = 4

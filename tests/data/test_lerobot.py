@@ -24,10 +24,10 @@ from maeact.data.lerobot import (  # noqa: E402
     open_lerobot,
 )
 from maeact.envs.robot import JOINT_NAMES  # noqa: E402
+from tests.conftest import TINY_MODEL  # noqa: E402
+from tests.scripts import ROOT  # noqa: E402
 
-from .conftest import TINY_MODEL  # noqa: E402
-
-FIXTURE = Path(__file__).parent / "fixtures" / "lerobot_v30_transfer_cube"
+FIXTURE = ROOT / "tests" / "fixtures" / "lerobot_v30_transfer_cube"
 """Written by LeRobot 0.4.4's own `LeRobotDataset.create/add_frame/save_episode` (scripts/lerobot_fixture.py)."""
 IMAGE_MAE = 3.0
 """Largest mean absolute pixel error (0-255) accepted after lossy video coding; measured ~1.1 at 24x32."""

@@ -12,10 +12,10 @@ import matplotlib.image
 import pytest
 
 from maeact.config import load_recipe
+from tests.scripts import ROOT
 from viz import paper
 from viz import results as viz
 
-ROOT = Path(__file__).resolve().parents[1]
 PAPER_MD = Path("/work/shared/paper/mae-act.md")
 
 

@@ -23,8 +23,7 @@ from maeact.config import RecipeConfig, load_recipe
 from maeact.data.normalize import NormStats
 from maeact.modules import build_policy
 from maeact.processor import PolicyProcessor
-
-from .conftest import TINY_MAE_ACT
+from tests.conftest import TINY_MAE_ACT
 
 TINY = TINY_MAE_ACT
 

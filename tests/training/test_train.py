@@ -21,10 +21,10 @@ from maeact.modules.heads import TaskHeads
 from maeact.training import DistContext, RunFolderError, total_steps, train
 from maeact.training.hooks import truncate_scalars
 from maeact.training.seeding import set_determinism
+from tests.conftest import TINY_MAE_ACT
+from tests.scripts import ROOT
 
-from .conftest import TINY_MAE_ACT
-
-REPO = Path(__file__).resolve().parent.parent
+REPO = ROOT
 
 # The MAE-ACT U+K+H row (every loss term, the prototype, mixture queries, task heads) at toy size.
 TINY = [

@@ -16,9 +16,8 @@ from maeact.evaluation import EVAL_SEED_BASE, EvaluationStopped, evaluate, recor
 from maeact.evaluation.progress import journal_progress
 from maeact.modules import build_policy
 from maeact.recording import Recording
-
-from .conftest import TINY_MODEL
-from .scripts import fresh_python
+from tests.conftest import TINY_MODEL
+from tests.scripts import fresh_python
 
 
 @pytest.fixture(scope="module")
