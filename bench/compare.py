@@ -27,8 +27,8 @@ from peer_lerobot import BATCH, CHUNK, SHAPES  # the shapes are defined once, be
 from policy import make_batch, timed, train_step_fn  # bench/policy.py: the same step everywhere
 
 import maeact  # noqa: F401  (before tensordict: preloads triton ahead of EGL)
-from maeact.fastpath import resolve_amp, resolve_training_channels_last
 from maeact.modules import ModelConfig, build_policy
+from maeact.precision import resolve_amp, resolve_training_channels_last
 
 DEFAULT_PEER = Path("/work/lerobot-venv/bin/python")
 

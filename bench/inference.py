@@ -1,5 +1,5 @@
 """Batch-1 policy latency (one evaluation query) under each inference setting: fp32 or bf16 autocast, images
-contiguous or channels-last. The evidence behind `maeact.fastpath.resolve_inference_fast_path` (what
+contiguous or channels-last. The evidence behind `maeact.precision.resolve_inference_precision` (what
 `maeact eval --amp auto --channels-last auto` choose).
 
     .venv/bin/python bench/inference.py [--repeats 50] [--threads 1]
@@ -21,8 +21,8 @@ from train import D128  # bench/ is the script's folder, first on sys.path
 import maeact  # noqa: F401  (sets MUJOCO_GL before anything imports mujoco)
 from maeact.config import load_recipe
 from maeact.deploy import PolicyTap
-from maeact.fastpath import images_channels_last
 from maeact.modules import build_policy
+from maeact.precision import images_channels_last
 
 CASES = (
     ("mini state-only, D 128", "mini/act_separate_transfer_cube", list(D128)),

@@ -59,7 +59,7 @@ STUDY = (  # the second study's state-only D 256 rows, fp32 (as they were traine
     Case("study state D 256, 2 tasks, bf16", S2 + "mae_act_ukh_d256", 10, ("train.amp=true",)),
     Case("study state D 256, 6 tasks, bf16", "mini/mae_act_ukh_six", 10, ("train.amp=true",)),
     # the study's image rows (60x80, --data-root data/images_120x160) in fp32, contiguous vs channels-last:
-    # the evidence behind train.channels_last=auto on a CPU without bf16 autocast (maeact.fastpath)
+    # the evidence behind train.channels_last=auto on a CPU without bf16 autocast (maeact.precision)
     Case("study images 1 task, fp32", S2 + "act_separate_insertion_images", 6, ("train.channels_last=false",)),
     Case("study images 1 task, fp32 + CL", S2 + "act_separate_insertion_images", 6, ("train.channels_last=true",)),
     Case("study images 2 tasks, fp32", S2 + "act_unified_images", 10, ("train.channels_last=false",)),

@@ -119,7 +119,7 @@ class TrainConfig:
     """torch.compile the policy."""
     amp: bool | str = "auto"
     """bf16 autocast: true, false or ``auto`` (on for image policies where bf16 is native: CUDA with bf16, CPUs
-    with AMX-BF16 / AVX512-BF16; state-only policies stay fp32; see `maeact.fastpath`). The run's
+    with AMX-BF16 / AVX512-BF16; state-only policies stay fp32; see `maeact.precision`). The run's
     config.yaml records what ``auto`` resolved to."""
     channels_last: bool | str = "auto"
     """channels_last memory format for the image backbone: true, false or ``auto`` (on for image policies)."""

@@ -13,10 +13,10 @@ from tensordict import TensorDict, TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 
 from maeact.config import RecipeConfig
-from maeact.fastpath import images_channels_last
 from maeact.keys import ACTION, ACTION_PRED, PROTOTYPE_PROBS, TASK_PROBS
 from maeact.modules.executors import ACT_ENSEMBLE_K, ChunkExecutor, TemporalEnsemble
 from maeact.modules.oracle import with_task_oracle
+from maeact.precision import images_channels_last
 from maeact.processor import PolicyProcessor
 
 

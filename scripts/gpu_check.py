@@ -10,7 +10,7 @@
    batch 1 (goal: < 10 ms; the step goal, >= 2.5x LeRobot's default fp32 step, needs LeRobot's figure on the
    same GPU: `bench/peer_lerobot.py` in a scratch venv, where one can be made).
 2. Collects 3 scripted episodes per task at 480x640, trains both rows for `--steps` steps on the GPU (the
-   default fast path: `train.amp=auto`), prints/saves the median samples/s and peak GPU memory, then evaluates
+   default precision: `train.amp=auto`), prints/saves the median samples/s and peak GPU memory, then evaluates
    each `best.pt` on 2 episodes per task (both modes). Needs a CUDA device.
 3. Lockstep evaluation (issue 58): episodes per minute of the first row's `best.pt` at G = 1 and G = 50 (one
    batched policy call per control step for 50 episodes), transfer cube with temporal ensemble.

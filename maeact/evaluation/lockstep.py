@@ -17,8 +17,8 @@ from tensordict import TensorDict, TensorDictBase
 
 from maeact.evaluation.plan import EpisodeGroup
 from maeact.evaluation.rollout import EpisodeResult, EpisodeTrace, RolloutWorker, start_td, worker
-from maeact.fastpath import images_channels_last
 from maeact.keys import ACTION, ACTION_PRED, PROTOTYPE_PROBS, TASK_PROBS
+from maeact.precision import images_channels_last
 
 
 class GroupPolicy:

@@ -51,7 +51,7 @@ class EvalProtocol:
     shadows: bool | None = None
     """Shadows on/off (None: as the training data was)."""
     amp: bool | str = "auto"
-    """bf16 autocast at inference: true, false or auto (`maeact.fastpath.resolve_inference_fast_path`)."""
+    """bf16 autocast at inference: true, false or auto (`maeact.precision.resolve_inference_precision`)."""
     channels_last: bool | str = "auto"
     """Channels-last images and backbone: true, false or auto."""
     task_oracle: bool = False
@@ -143,11 +143,11 @@ def inference_settings(recipe, amp: bool | str, channels_last: bool | str) -> di
     """``{"amp": ..., "channels_last": ...}`` of this machine's rollouts of `recipe`'s policy (CPU workers)."""
     import torch
 
-    from maeact.fastpath import resolve_inference_fast_path
+    from maeact.precision import resolve_inference_precision
 
     for name, value in (("amp", amp), ("channels_last", channels_last)):
         if not isinstance(value, bool) and value != "auto":
             raise ValueError(f"{name} must be true, false or auto, got {value!r}")
     size = tuple(recipe.data.image_size) if recipe.data.image_size else None
-    resolved = resolve_inference_fast_path(amp, channels_last, recipe.model.observation, torch.device("cpu"), size)
+    resolved = resolve_inference_precision(amp, channels_last, recipe.model.observation, torch.device("cpu"), size)
     return dict(zip(("amp", "channels_last"), resolved, strict=True))

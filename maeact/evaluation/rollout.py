@@ -70,7 +70,7 @@ class EpisodeJob:
     max_steps: int | None = None
     record: bool = False
     amp: bool = False
-    """bf16 autocast around the network (resolved by `maeact.fastpath.resolve_inference_fast_path`)."""
+    """bf16 autocast around the network (resolved by `maeact.precision.resolve_inference_precision`)."""
     channels_last: bool = False
     """The backbone and the images channels-last."""
     ensemble_k: float = ACT_ENSEMBLE_K

@@ -18,7 +18,7 @@ import torch
 from tensordict import TensorDictBase
 
 from maeact.data.dataset import TaskDatasets
-from maeact.fastpath import images_channels_last
+from maeact.precision import images_channels_last
 
 
 class DatasetFeed:

@@ -21,10 +21,10 @@ from torchrl.trainers import LRSchedulerHook, Trainer
 
 from maeact.config import RecipeConfig, TrainConfig
 from maeact.data.dataset import TaskDatasets
-from maeact.fastpath import resolve_fast_path
 from maeact.folders import check_run_folder
 from maeact.losses import MAEACTLoss, build_loss
 from maeact.modules import build_policy
+from maeact.precision import resolve_training_precision
 from maeact.training.checkpoint_writer import CheckpointWriter
 from maeact.training.dist import DistContext
 from maeact.training.ema import EMAWeights
@@ -171,7 +171,7 @@ def assemble(recipe: RecipeConfig, *, dist: DistContext | None = None, progress:
 
 
 def _assemble(recipe: RecipeConfig, dist: DistContext, progress: bool) -> TrainingRun:
-    cfg = resolve_fast_path(recipe, dist.device).train  # before anything records or compares the recipe
+    cfg = resolve_training_precision(recipe, dist.device).train  # before anything records or compares the recipe
     out = run_folder(recipe)
     payload = open_run_folder(recipe, out)
     if cfg.num_threads:

@@ -3,7 +3,7 @@
 # `maeact study report studies/cpu-study-2` rewrites results.md and figures/ from the committed files.
 # Precision: the D 256 state rows trained in fp32; the rows whose recipes include _rows/bf16.yaml (MAE-ACT U and
 # U+H at 12000 steps) and the one-seed screens marked bf16 in bf16 autocast, which learns the same for state
-# rows (results/fastpath-state); the image rows in bf16 + channels-last on a CPU with native bf16. The D 128
+# rows (results/precision-state); the image rows in bf16 + channels-last on a CPU with native bf16. The D 128
 # rows ran seed 0 in bf16 and seeds 1-2 in fp32 (each run's config.yaml records it): `auto` below describes
 # that, and a new study should state one precision instead.
 name: cpu-study-2

@@ -1,6 +1,6 @@
-# Does the fast path learn the same as fp32? The image mini trained in fp32 and in bf16 autocast + channels-last
+# Does bf16 autocast + channels-last learn the same as fp32? The image mini trained in fp32 and in bf16 autocast + channels-last
 # from the same training seeds, each evaluated on the same reported episodes. The runs made before studies were
-# manifests are in results/fastpath/ (seeds 0-2, README there); this manifest is how to run the comparison again,
+# manifests are in results/precision-images/ (seeds 0-2, README there); this manifest is how to run the comparison again,
 # on any machine (a CPU without native bf16 emulates it, ~5x slower: run it where bf16 is native, or on a GPU):
 #   maeact study run studies/precision --slots 2 && maeact study report studies/precision
 name: precision

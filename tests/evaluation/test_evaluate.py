@@ -308,20 +308,20 @@ def image_ckpt(tiny_dataset_root, tmp_path_factory):
     )
 
 
-def test_inference_fast_path_resolution():
+def test_inference_precision_resolution():
     """auto: channels-last for image policies; bf16 on a native-bf16 CPU only for large images (batch 1 loses
     with small ones, bench/inference.py); explicit bools win."""
-    from maeact.fastpath import cpu_has_native_bf16, resolve_inference_fast_path
+    from maeact.precision import cpu_has_native_bf16, resolve_inference_precision
 
     cpu = torch.device("cpu")
-    assert resolve_inference_fast_path("auto", "auto", "state", cpu) == (False, False)
-    assert resolve_inference_fast_path("auto", "auto", "images", cpu, (60, 80)) == (False, True)
-    assert resolve_inference_fast_path("auto", "auto", "images", cpu) == (cpu_has_native_bf16(), True)  # 480x640
-    assert resolve_inference_fast_path(True, False, "state", cpu) == (True, False)
-    assert resolve_inference_fast_path(False, False, "images", cpu) == (False, False)
+    assert resolve_inference_precision("auto", "auto", "state", cpu) == (False, False)
+    assert resolve_inference_precision("auto", "auto", "images", cpu, (60, 80)) == (False, True)
+    assert resolve_inference_precision("auto", "auto", "images", cpu) == (cpu_has_native_bf16(), True)  # 480x640
+    assert resolve_inference_precision(True, False, "state", cpu) == (True, False)
+    assert resolve_inference_precision(False, False, "images", cpu) == (False, False)
 
 
-def test_eval_fast_path_runs_records_and_stays_deterministic(image_ckpt, tmp_path):
+def test_eval_bf16_channels_last_runs_records_and_stays_deterministic(image_ckpt, tmp_path):
     """bf16 + channels-last rollouts of an image policy: recorded in the protocol, deterministic, and acting
     (nearly) as the fp32 policy does on the same observation; bad settings are refused."""
     kwargs = {"episodes": 1, "seeds": 1, "max_steps": 6, "temporal_ensemble": "on", "progress": False}

@@ -16,8 +16,8 @@ import torch.multiprocessing as mp
 from maeact.checkpoint import CheckpointError, read_checkpoint
 from maeact.cli import run_train_cli
 from maeact.config import RecipeConfig, RecipeError, load_recipe
-from maeact.fastpath import cpu_has_native_bf16, resolve_amp, resolve_training_channels_last
 from maeact.modules.heads import TaskHeads
+from maeact.precision import cpu_has_native_bf16, resolve_amp, resolve_training_channels_last
 from maeact.training import DistContext, RunFolderError, total_steps, train
 from maeact.training.hooks import truncate_scalars
 from maeact.training.seeding import set_determinism
@@ -224,7 +224,7 @@ def test_image_policy_with_amp_and_channels_last(tiny_dataset_root, cache_dir, t
     assert "module.0.module.body.conv1.weight" in read_checkpoint(out / "last.pt")["model"]
 
 
-def test_auto_fast_path_is_recorded_and_resumes(tiny_dataset_root, cache_dir, tmp_path):
+def test_auto_precision_is_recorded_and_resumes(tiny_dataset_root, cache_dir, tmp_path):
     """``auto`` resolves before config.yaml is written (bf16 + channels-last for an image policy where bf16 is
     native, fp32 and contiguous where it is not and for a state-only one), and a resume with ``auto`` again is
     the same optimisation setting."""
@@ -268,13 +268,13 @@ def test_training_channels_last_follows_the_device_and_bf16():
 @pytest.mark.parametrize("native", [True, False])
 def test_explicit_bf16_on_an_emulating_cpu_is_warned(native, monkeypatch, caplog):
     """``train.amp=true`` where oneDNN only emulates bf16 runs, several times slower: the log says so."""
-    import maeact.fastpath as fastpath
+    import maeact.precision as precision
 
-    monkeypatch.setattr(fastpath, "cpu_has_native_bf16", lambda: native)
-    with caplog.at_level("WARNING", logger="maeact.fastpath"):
-        recipe = fastpath.resolve_fast_path(load_recipe("mini/act_separate_transfer_cube", ["train.amp=true"]),
-                                            torch.device("cpu"))  # fmt: skip
-        fastpath.warn_if_emulated_bf16(True, torch.device("cuda"))  # never about a GPU
+    monkeypatch.setattr(precision, "cpu_has_native_bf16", lambda: native)
+    with caplog.at_level("WARNING", logger="maeact.precision"):
+        recipe = load_recipe("mini/act_separate_transfer_cube", ["train.amp=true"])
+        recipe = precision.resolve_training_precision(recipe, torch.device("cpu"))
+        precision.warn_if_emulated_bf16(True, torch.device("cuda"))  # never about a GPU
     assert recipe.train.amp is True  # the explicit setting still wins
     warned = [r.getMessage() for r in caplog.records if "emulates" in r.getMessage()]
     if native:
@@ -283,7 +283,7 @@ def test_explicit_bf16_on_an_emulating_cpu_is_warned(native, monkeypatch, caplog
         assert len(warned) == 1 and "train.amp=auto picks fp32 here" in warned[0]
 
 
-def test_bad_fast_path_value_is_one_line():
+def test_bad_precision_value_is_one_line():
     with pytest.raises(RecipeError, match=r"train\.amp must be true, false or auto, got 'maybe'"):
         load_recipe("mini/act_separate_transfer_cube", ["train.amp=maybe"])
 

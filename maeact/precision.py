@@ -1,4 +1,5 @@
-"""``train.amp: auto`` and ``train.channels_last: auto``: the fast path wherever the hardware and the policy gain.
+"""``train.amp: auto`` and ``train.channels_last: auto``: bf16 autocast and channels-last where the hardware
+and the policy gain.
 
 bf16 autocast pays where matrix units run bf16 natively: CUDA devices with bf16 support and CPUs with AMX-BF16
 or AVX512-BF16. It is chosen automatically for IMAGE policies only: the ResNet backbone dominates their step
@@ -7,16 +8,16 @@ channels-last on this project's 2-core Sapphire Rapids, `bench/compare.py`), whi
 matrices are small (D 128-256, ~20 tokens): the D 128 state-only mini's step is 105 ms in fp32 and 108 ms under bf16
 (`bench/floor.py`), and every state-only result of this project (the CPU studies) was measured in fp32, so
 ``auto`` keeps them there while those studies run. A multi-task state-only row gains 1.6x a step in bf16 and
-learns the same (`results/fastpath-state`): a new study sets ``train.amp=true``.
+learns the same (`results/precision-state`): a new study sets ``train.amp=true``.
 channels-last memory format serves the convolutions: in training ``auto`` turns it on for image policies on CUDA
 and, on a CPU, together with bf16 autocast (oneDNN's fast convolutions there). In fp32 on a CPU it does not pay:
 the study's 60x80 image rows on a 2-core AVX2 EPYC, 1 thread, a second training on the other core, ran a
 one-task step in 1.01-1.20 s contiguous vs 1.39-1.52 s channels-last, and a two-task step level within the noise
 (2.13 vs 2.30 s over 10 steps; results/bench/train_images_channels_last.txt), so fp32 CPU training stays
-contiguous. An explicit true/false always wins. `resolve_fast_path` writes the decision into the recipe before
+contiguous. An explicit true/false always wins. `resolve_training_precision` writes the decision into the recipe before
 the run folder's config.yaml is written, so the record says what ran.
 
-Evaluation queries at batch 1, where small images make bf16 a loss on a CPU (:func:`resolve_inference_fast_path`,
+Evaluation queries at batch 1, where small images make bf16 a loss on a CPU (:func:`resolve_inference_precision`,
 `bench/inference.py`, 1 thread, ms per query, fp32 / fp32 + channels-last / bf16 / bf16 + channels-last):
 60x80 mini 14.7 / 12.7 / 22.6 / 19.8; 120x160 at D 256 29.0 / 26.1 / 30.5 / 27.5; the reference 480x640
 335.7 / 311.3 / 215.4 / 154.5. So ``auto`` at inference is channels-last for image policies, plus bf16 on CUDA
@@ -92,13 +93,13 @@ def resolve_training_channels_last(setting: bool | str, observation: str, device
     return observation == "images" and (device.type == "cuda" or amp)
 
 
-def resolve_fast_path(recipe: RecipeConfig, device: torch.device) -> RecipeConfig:
+def resolve_training_precision(recipe: RecipeConfig, device: torch.device) -> RecipeConfig:
     """Replace ``auto`` in ``recipe.train.amp`` / ``channels_last`` by what it means on `device` (in place)."""
     cfg, observation = recipe.train, recipe.model.observation
     amp = resolve_amp(cfg.amp, observation, device)
     channels_last = resolve_training_channels_last(cfg.channels_last, observation, device, amp)
     if "auto" in (cfg.amp, cfg.channels_last):
-        log.info("fast path (%s policy on %s): amp=%s, channels_last=%s", observation, device.type, amp, channels_last)
+        log.info("precision (%s policy on %s): amp=%s, channels_last=%s", observation, device.type, amp, channels_last)
     warn_if_emulated_bf16(amp, device)
     cfg.amp, cfg.channels_last = amp, channels_last
     return recipe
@@ -109,7 +110,7 @@ BF16_CPU_MIN_PIXELS = 240 * 320
 2x gain at 480x640; the crossover in between is not measured, this is its geometric middle."""
 
 
-def resolve_inference_fast_path(
+def resolve_inference_precision(
     amp: bool | str,
     channels_last: bool | str,
     observation: str,

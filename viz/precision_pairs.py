@@ -1,4 +1,4 @@
-"""Does the fast path learn the same? Runs of one recipe trained fp32 and bf16 + channels-last, pair by pair
+"""Does the bf16 path learn the same? Runs of one recipe trained fp32 and bf16 + channels-last, pair by pair
 from the same training seed.
 
 Input: the run folders (``maeact train`` outputs: ``config.yaml``, ``metrics/scalars/{train,val,eval}``,
@@ -6,7 +6,7 @@ or a study's copies with one ``metrics.csv``) and each one's
 ``eval.json`` (``maeact eval``, >= 100 episodes per task; default ``<run>/eval.json`` or
 ``<run>/eval/eval.json``). Outputs (into ``--out``):
 ``curves.png`` (training loss, validation loss and selection-rollout success vs step, every run overlaid)
-and ``fastpath.md`` (success per run, task and mode with its Wilson 95% interval, whether each pair's intervals
+and ``precision.md`` (success per run, task and mode with its Wilson 95% interval, whether each pair's intervals
 overlap, and with several pairs the mean ± std over training seeds, the difference's interval from the study's
 two-level bootstrap (``maeact.analysis.bootstrap``: training seeds, then episodes)
 and the spread between the fp32 seeds,
@@ -14,9 +14,10 @@ then how far apart the validation losses of a seed's two precisions are beside t
 bf16 rounds differently from the first step on, so a pair's runs part ways as two seeds' do, and one pair alone
 cannot tell precision from seed).
 
-    python viz/fastpath.py results/fastpath/fp32 results/fastpath/fast --out results/fastpath    # one pair
-    python viz/fastpath.py --fp32 results/fastpath/fp32 results/fastpath/fp32_seed1 \
-        --fast results/fastpath/fast results/fastpath/fast_seed1 --out results/fastpath        # seed by seed
+    python -m viz.precision_pairs results/precision-images/fp32 results/precision-images/bf16 \
+        --out results/precision-images   # one pair; --fp32 ... --bf16 ...: seed by seed
+    python -m viz.precision_pairs --fp32 results/precision-images/fp32 results/precision-images/fp32_seed1 \
+        --bf16 results/precision-images/bf16 results/precision-images/bf16_seed1 --out results/precision-images
 """
 
 from __future__ import annotations
@@ -75,7 +76,7 @@ def success_table(pairs: Sequence[tuple[Path, Path]], reports: Sequence[tuple[di
     tasks = list(reports[0][0]["summary"])
     lines: list[list[str]] = []
     verdicts: list[str] = []
-    # (task, mode) -> per precision ([0] fp32, [1] fast): each seed's success rate and episode count
+    # (task, mode) -> per precision ([0] fp32, [1] bf16): each seed's success rate and episode count
     shares: dict[tuple[str, str], tuple[tuple[list[float], list[int]], ...]] = {}
     for task in tasks:
         for te, mode in ((True, "w/ TE"), (False, "w/o TE")):
@@ -100,12 +101,12 @@ def success_table(pairs: Sequence[tuple[Path, Path]], reports: Sequence[tuple[di
     out = [markdown_table(header, lines), "", *verdicts]
     if len(pairs) > 1:
         seeds = []
-        for (task, mode), (fp32, fast) in shares.items():
-            d = difference(fp32, fast)
-            cells = [f"{mean(rates):.2f} ± {pstdev(rates):.2f}" for rates, _ in (fp32, fast)]
+        for (task, mode), (fp32, bf16) in shares.items():
+            d = difference(fp32, bf16)
+            cells = [f"{mean(rates):.2f} ± {pstdev(rates):.2f}" for rates, _ in (fp32, bf16)]
             spread = max(fp32[0]) - min(fp32[0])
             seeds.append([task, mode, *cells, f"{d.estimate:+.2f}", f"[{d.low:+.2f}, {d.high:+.2f}]", f"{spread:.2f}"])
-        header = ["task", "mode", "fp32", "fast path", "fast - fp32", "95% interval (seeds x episodes)",
+        header = ["task", "mode", "fp32", "bf16", "bf16 - fp32", "95% interval (seeds x episodes)",
                   "fp32 seeds' spread (max - min)"]  # fmt: skip
         out += ["", f"Over {len(pairs)} training seeds (mean ± std of the seeds' success rates):", "",
                 markdown_table(header, seeds)]  # fmt: skip
@@ -124,7 +125,7 @@ def validation_gaps(pairs: Sequence[tuple[Path, Path]]) -> str:
     def gaps(a: dict[int, float], b: dict[int, float]) -> list[float]:
         return [abs(a[t] - b[t]) / a[t] for t in steps]
 
-    within = [g for fp32, fast in curves for g in gaps(fp32, fast)]
+    within = [g for fp32, bf16 in curves for g in gaps(fp32, bf16)]
     lines = [f"Validation loss at the {len(steps)} steps every run logged (relative gap |a - b| / a):",
              f"- a seed's two precisions: {mean(within):.1%} on average, at most {max(within):.1%}"]  # fmt: skip
     if len(pairs) > 1:
@@ -169,32 +170,32 @@ def curves_figure(pairs: Sequence[tuple[Path, Path]]) -> Figure:
 
 def main(argv: Sequence[str] | None = None) -> dict[str, Path]:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("runs", nargs="*", type=Path, help="one pair: the fp32 run folder and the fast-path one")
+    parser.add_argument("runs", nargs="*", type=Path, help="one pair: the fp32 run folder and the bf16-path one")
     parser.add_argument("--fp32", nargs="+", type=Path, default=[], help="fp32 run folders, one per training seed")
-    parser.add_argument("--fast", nargs="+", type=Path, default=[], help="fast-path run folders, in the same order")
+    parser.add_argument("--bf16", nargs="+", type=Path, default=[], help="bf16-path run folders, in the same order")
     parser.add_argument("--eval", nargs="+", type=Path, default=None,
-                        help="their eval.json files: the fp32 runs', then the fast runs'")  # fmt: skip
+                        help="their eval.json files: the fp32 runs', then the bf16 runs'")  # fmt: skip
     parser.add_argument("--out", type=Path, required=True)
     args = parser.parse_args(argv)
-    if (args.runs and (args.fp32 or args.fast)) or len(args.runs) not in (0, 2):
-        parser.error("give one pair (FP32_RUN FAST_RUN) or --fp32 RUN ... --fast RUN ..., not both")
-    fp32, fast = (args.runs[:1], args.runs[1:]) if args.runs else (args.fp32, args.fast)
-    if not fp32 or len(fp32) != len(fast):
-        parser.error(f"--fp32 and --fast need the same number of runs, one pair per training seed "
-                     f"(got {len(fp32)} and {len(fast)})")  # fmt: skip
-    evals = args.eval or [report_path(run) for run in (*fp32, *fast)]
+    if (args.runs and (args.fp32 or args.bf16)) or len(args.runs) not in (0, 2):
+        parser.error("give one pair (FP32_RUN BF16_RUN) or --fp32 RUN ... --bf16 RUN ..., not both")
+    fp32, bf16 = (args.runs[:1], args.runs[1:]) if args.runs else (args.fp32, args.bf16)
+    if not fp32 or len(fp32) != len(bf16):
+        parser.error(f"--fp32 and --bf16 need the same number of runs, one pair per training seed "
+                     f"(got {len(fp32)} and {len(bf16)})")  # fmt: skip
+    evals = args.eval or [report_path(run) for run in (*fp32, *bf16)]
     if len(evals) != 2 * len(fp32):
         parser.error(f"--eval needs one eval.json per run ({2 * len(fp32)}), got {len(evals)}")
-    for path in (*[run / "config.yaml" for run in (*fp32, *fast)], *evals):
+    for path in (*[run / "config.yaml" for run in (*fp32, *bf16)], *evals):
         if not path.is_file():
             parser.error(f"{path} does not exist: give `maeact train` run folders, each evaluated")
     loaded = [json.loads(path.read_text()) for path in evals]
-    pairs = list(zip(fp32, fast, strict=True))
+    pairs = list(zip(fp32, bf16, strict=True))
     reports = list(zip(loaded[: len(fp32)], loaded[len(fp32) :], strict=True))
     args.out.mkdir(parents=True, exist_ok=True)
     figure = args.out / "curves.png"
     curves_figure(pairs).savefig(figure, dpi=120)
-    table = args.out / "fastpath.md"
+    table = args.out / "precision.md"
     gaps = validation_gaps(pairs)
     table.write_text(success_table(pairs, reports) + (f"\n\n{gaps}" if gaps else "") + "\n")
     print(table.read_text())
