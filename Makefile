@@ -28,8 +28,8 @@ lint: $(STAMP)
 	$(BIN)/ruff format --check .
 
 bench: $(STAMP)
-	$(BIN)/python bench/collect.py
-	$(BIN)/python bench/policy.py
+	$(BIN)/python -m bench.collect
+	$(BIN)/python -m bench.policy
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache

@@ -1,6 +1,6 @@
 """What batching evaluation episodes through one network would buy, and what it would cost in exactness.
 
-    .venv/bin/python bench/batched_inference.py [--batches 1 2 4 10 20] [--repeats 10] [--threads 1]
+    .venv/bin/python -m bench.batched_inference [--batches 1 2 4 10 20] [--repeats 10] [--threads 1]
 
 Evaluation queries each episode's policy at batch 1 (`maeact.evaluation.rollout`): episodes run in lockstep
 through one network would share its matrix products, but a row's floating-point result then depends on the
@@ -16,9 +16,9 @@ import argparse
 import time
 
 import torch
-from inference import observation  # bench/ is the script's folder, first on sys.path
 
 import maeact  # noqa: F401  (sets MUJOCO_GL before anything imports mujoco)
+from bench.inference import observation
 from maeact.config import load_recipe
 from maeact.deploy import PolicyTap
 from maeact.keys import ACTION_PRED

@@ -1,6 +1,6 @@
 """Collection throughput (episodes per minute) and env step rate, printed as a table.
 
-    python bench/collect.py [--episodes 4] [--image-size 480x640] [--task transfer_cube]
+    python -m bench.collect [--episodes 4] [--image-size 480x640] [--task transfer_cube]
 
 Each configuration collects `--episodes` fresh scripted episodes (screen + record, top camera) into a temporary
 folder. Run it alone: the machine's cores are the resource being measured.

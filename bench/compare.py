@@ -1,8 +1,8 @@
 """maeact vs LeRobot 0.4.4's ACT, side by side from one run: training step at two shapes, fp32 and our default.
 
-    .venv/bin/python bench/compare.py                                   # both shapes, peer from /work/lerobot-venv
-    .venv/bin/python bench/compare.py --shapes small --steps 10 --peer-python /path/to/venv/bin/python
-    .venv/bin/python bench/compare.py --no-peer                          # our side only
+    .venv/bin/python -m bench.compare                                   # both shapes, peer from /work/lerobot-venv
+    .venv/bin/python -m bench.compare --shapes small --steps 10 --peer-python /path/to/venv/bin/python
+    .venv/bin/python -m bench.compare --no-peer                          # our side only
 
 Shapes (batch 8, one camera, chunk 100, one decoder layer: LeRobot's default): ``small`` 120x160 image, D 256,
 FF 1024, 2+2 encoder layers; ``reference`` 480x640, D 512, FF 3200, 4+4. Both sides: ResNet18 from random init,
@@ -17,16 +17,13 @@ import argparse
 import json
 import os
 import subprocess
-import sys
 from pathlib import Path
 
 import torch
 
-sys.path.insert(0, str(Path(__file__).parent))
-from peer_lerobot import BATCH, CHUNK, SHAPES  # the shapes are defined once, beside the peer
-from policy import make_batch, timed, train_step_fn  # bench/policy.py: the same step everywhere
-
 import maeact  # noqa: F401  (before tensordict: preloads triton ahead of EGL)
+from bench.peer_lerobot import BATCH, CHUNK, SHAPES  # the shapes are defined once, beside the peer
+from bench.policy import make_batch, timed, train_step_fn  # bench/policy.py: the same step everywhere
 from maeact.modules import ModelConfig, build_policy
 from maeact.precision import resolve_amp, resolve_training_channels_last
 

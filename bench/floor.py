@@ -1,7 +1,7 @@
 """The floor under the state-only mini's training step: the same shapes in plain PyTorch, beside the framework.
 
-    .venv/bin/python bench/floor.py                 # fp32 and bf16 autocast, 30 timed steps each
-    .venv/bin/python bench/floor.py --steps 100 --data-root data
+    .venv/bin/python -m bench.floor                 # fp32 and bf16 autocast, 30 timed steps each
+    .venv/bin/python -m bench.floor --steps 100 --data-root data
 
 The plain model is what a hand-written script would train: `nn.TransformerEncoder` / `nn.TransformerDecoder`
 layers (post-norm, ReLU, dropout 0.1) at the mini's sizes (D 128, FF 512, 8 heads, 2 CVAE + 2 encoder layers,
@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import argparse
 import statistics
-import sys
 import tempfile
 import time
 from pathlib import Path
@@ -24,10 +23,8 @@ from pathlib import Path
 import torch
 from torch import nn
 
-sys.path.insert(0, str(Path(__file__).parent))
-from train import D128, Case, run_case
-
 import maeact  # noqa: F401  (before tensordict: preloads triton ahead of EGL)
+from bench.train import D128, Case, run_case
 
 D, FF, HEADS, CVAE_LAYERS, ENC_LAYERS, DEC_LAYERS, CHUNK, LATENT, BATCH, JOINTS, OBJECT = (
     128, 512, 8, 2, 2, 1, 100, 32, 8, 14, 7)  # fmt: skip

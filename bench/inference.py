@@ -2,7 +2,7 @@
 contiguous or channels-last. The evidence behind `maeact.precision.resolve_inference_precision` (what
 `maeact eval --amp auto --channels-last auto` choose).
 
-    .venv/bin/python bench/inference.py [--repeats 50] [--threads 1]
+    .venv/bin/python -m bench.inference [--repeats 50] [--threads 1]
 
 Each case builds the recipe's real network (random weights: latency does not depend on them) and times
 `DeployedPolicy`'s network call, the way a rollout queries it (inference mode, outputs cast back to fp32).
@@ -16,9 +16,9 @@ import time
 
 import torch
 from tensordict import TensorDict
-from train import D128  # bench/ is the script's folder, first on sys.path
 
 import maeact  # noqa: F401  (sets MUJOCO_GL before anything imports mujoco)
+from bench.train import D128
 from maeact.config import load_recipe
 from maeact.deploy import PolicyTap
 from maeact.modules import build_policy

@@ -1,6 +1,6 @@
 """Does an episode's trajectory depend on which episodes share its lockstep group, or on its place in it?
 
-    .venv/bin/python bench/lockstep_composition.py [--recipe mini/mae_act_ukh_six] [--group 8] [--steps 60]
+    .venv/bin/python -m bench.lockstep_composition [--recipe mini/mae_act_ukh_six] [--group 8] [--steps 60]
 
 Plays one episode (the first of the recipe's first task, each mode) in lockstep groups of G laid out four ways
 (first with episodes 1..G-1, last with others, in the middle, alone with throw-away rows) and at batch 1, on an
@@ -16,8 +16,8 @@ import tempfile
 from pathlib import Path
 
 import torch
-from eval import untrained_checkpoint  # bench/ is the script's folder, first on sys.path
 
+from bench.eval import untrained_checkpoint
 from maeact.evaluation.driver import load_checked
 from maeact.evaluation.lockstep import play_group
 from maeact.evaluation.plan import EpisodeGroup, plan_jobs

@@ -2,7 +2,7 @@
 against. Runs in a SCRATCH virtualenv (LeRobot pins torch < 2.11; it must never become a dependency):
 
     python3.11 -m venv /work/lerobot-venv && /work/lerobot-venv/bin/pip install lerobot==0.4.4
-    /work/lerobot-venv/bin/python bench/peer_lerobot.py --shape small --steps 5
+    /work/lerobot-venv/bin/python -m bench.peer_lerobot --shape small --steps 5
 
 Same work as our step: forward (ResNet18 from random init, transformer, CVAE encoder), LeRobot's own L1 + 10 KL
 loss, backward, AdamW over its two parameter groups; synthetic normalised inputs (LeRobot 0.4 normalises in its

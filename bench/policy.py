@@ -1,7 +1,7 @@
 """Policy benchmark: training step (forward + backward + AdamW) and single-step inference latency.
 
-    .venv/bin/python bench/policy.py                      # reference ACT + small CPU configs
-    .venv/bin/python bench/policy.py --skip-reference     # small configs only (seconds)
+    .venv/bin/python -m bench.policy                      # reference ACT + small CPU configs
+    .venv/bin/python -m bench.policy --skip-reference     # small configs only (seconds)
 
 The reference config (one 480x640 camera, D 512, 7 decoder layers, batch 8) takes several seconds per training
 step on a 2-core CPU, so its iteration counts are separate, small flags. Times are medians over the timed

@@ -1,10 +1,10 @@
 """Where a software-GL frame's time goes: one camera of a task's scene, by image size, shadows, multisampling
 and with every geom hidden.
 
-    .venv/bin/python bench/render.py [--task transfer_cube] [--camera top] [--frames 40]
+    .venv/bin/python -m bench.render [--task transfer_cube] [--camera top] [--frames 40]
 
 An image policy's evaluation with temporal ensemble renders a frame every control step, and the render is about
-half of that step (`bench/eval.py --breakdown-only`). This tells which of its costs a setting could remove:
+half of that step (`python -m bench.eval --breakdown-only`). This tells which of its costs a setting could remove:
 the fixed cost of a frame (every geom hidden: context, clear, read-back), the geometry (the arms' meshes,
 ~60k triangles drawn per frame, the same at any size) and the fill (pixels x multisampling samples, and the
 shadow pass). The scene is the project's (`maeact.envs.assets.load_physics`), one physics per configuration

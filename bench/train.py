@@ -1,10 +1,10 @@
 """Training throughput: samples/s and the share of each step spent waiting for data, through the real trainer.
 
-    .venv/bin/python bench/train.py                          # mini configs, then the reference config once
-    .venv/bin/python bench/train.py --skip-reference         # mini configs only (about a minute)
-    .venv/bin/python bench/train.py --skip-reference --study --only "study"   # D 256 state-only, fp32 vs bf16
-    .venv/bin/python bench/train.py --skip-reference --skip-mini --study --only images --data-root data/images_120x160
-    .venv/bin/python bench/train.py --data-root /data/aloha  # episodes in <root>/sim_<task>_scripted
+    .venv/bin/python -m bench.train                          # mini configs, then the reference config once
+    .venv/bin/python -m bench.train --skip-reference         # mini configs only (about a minute)
+    .venv/bin/python -m bench.train --skip-reference --study --only "study"   # D 256 state-only, fp32 vs bf16
+    .venv/bin/python -m bench.train --skip-reference --skip-mini --study --only images --data-root data/images_120x160
+    .venv/bin/python -m bench.train --data-root /data/aloha  # episodes in <root>/sim_<task>_scripted
 
 Each case loads a recipe, assembles the same run ``maeact train`` would (dataset feed, policy, loss, AdamW,
 stepper), and times the optimiser steps one by one: ``data`` is drawing, normalising and moving a batch (the

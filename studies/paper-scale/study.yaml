@@ -2,7 +2,7 @@
 # steps): GPU work. On one GPU:       maeact study run studies/paper-scale --slots 1
 # On a Slurm cluster, a job per row:  maeact study run studies/paper-scale --executor slurm --partition <p> \
 #                                       --gpus-per-job 1 --time 1440 --mem 64
-# Time per row: 10000 steps x the step time (`python bench/train.py` on the GPU first; 7.6-20 s a step on this
+# Time per row: 10000 steps x the step time (`python -m bench.train` on the GPU first; 7.6-20 s a step on this
 # project's 2-core CPU, 1-2 days a row). Evaluation: 2 tasks x 2 modes x 50 episodes x 3 seeds, dominated by
 # rendering, over `workers` processes. Nothing here has run yet: no results are committed.
 name: paper-scale

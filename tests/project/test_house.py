@@ -1,10 +1,11 @@
-"""The house: the package's modules import each other without a cycle, and nothing in the code or docs points
-outside the repository."""
+"""The house: the package's modules import each other without a cycle, nothing in the code or docs points outside
+the repository, and no code puts a folder on ``sys.path``."""
 
 from __future__ import annotations
 
 import ast
 import re
+import subprocess
 from pathlib import Path
 
 from tests.scripts import ROOT
@@ -88,3 +89,39 @@ def test_nothing_in_code_or_docs_points_outside_the_repository():
 def test_no_module_of_the_package_is_over_400_lines():
     long = {str(p.relative_to(ROOT)): n for p in PACKAGE.rglob("*.py") if (n := len(p.read_text().splitlines())) > 400}
     assert not long, f"split these modules: {long}"
+
+
+PATH_EDITS = {"insert", "append", "extend", "remove", "pop", "clear"}
+PENDING = {"scripts/gpu_check.py"}
+"""Files that still edit it, changed under another issue (58 owns scripts/gpu_check.py: ``from bench.policy import
+...`` instead of its insert); the test fails once one is fixed and still listed."""
+
+
+def _edits_sys_path(tree: ast.AST) -> bool:
+    """A call of ``sys.path.<list method>``, or ``sys.path`` (or an item or slice of it) assigned to."""
+
+    def is_path(node: ast.AST) -> bool:
+        node = node.value if isinstance(node, ast.Subscript) else node
+        return isinstance(node, ast.Attribute) and node.attr == "path" and ast.unparse(node.value) == "sys"
+
+    for node in ast.walk(tree):
+        call = node.func if isinstance(node, ast.Call) else None
+        if isinstance(call, ast.Attribute) and call.attr in PATH_EDITS and is_path(call.value):
+            return True
+        targets = node.targets if isinstance(node, ast.Assign) else [getattr(node, "target", None)]
+        if isinstance(node, ast.Assign | ast.AugAssign | ast.AnnAssign) and any(map(is_path, targets)):
+            return True
+    return False
+
+
+def test_no_tracked_python_file_edits_sys_path():
+    """Code is imported as modules of the repository (``python -m bench.<name>``, ``python -m viz.<name>``), never
+    by putting a folder on ``sys.path``: a module then means the same thing from every entry point."""
+    tracked = subprocess.run(["git", "ls-files", "*.py"], cwd=ROOT, capture_output=True, text=True, check=True)
+    paths = tracked.stdout.split()
+    assert len(paths) > 150
+    editing = {p for p in paths if _edits_sys_path(ast.parse((ROOT / p).read_text()))}
+    assert editing == PENDING, sorted(editing)
+    assert _edits_sys_path(ast.parse("import sys\nsys.path.insert(0, 'bench')"))
+    assert _edits_sys_path(ast.parse("import sys\nsys.path[:0] = ['bench']"))
+    assert not _edits_sys_path(ast.parse("import sys\nprint(sys.path)"))
