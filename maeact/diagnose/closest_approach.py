@@ -1,17 +1,17 @@
 """How first grasps fail: each gripper's closest approach to each of the task's objects, closed loop.
 
     maeact diagnose closest_approach --ckpt runs/six-tasks/<row>/seed0/last.pt [...]
-        [--tasks transfer_cube,stack_cube] [--episodes 10] [--no-te] [--out <file>.json]
+        [--tasks transfer_cube,stack_cube] [--episodes 10] [--no-te] [--group G] [--out <file>.json]
 
 For every checkpoint and task (default: every task it was trained on), the first ``--episodes`` episodes of the
-first REPORTED evaluation seed group (:func:`maeact.diagnose.harness.closed_loop`), and at every step the surface
-distance from each gripper (the nearer of its two finger geoms) to each object of the task (MuJoCo's
-``mj_geomDistance``: 0 when touching). Per episode: the reward stage reached and, per object and gripper, the
-closest distance, its step and the vector from the object's nearest point to the finger's there (dx, dy, dz). The
-table gives, per checkpoint and task, the episodes reaching stage 1 (first contact) and, per object, the median
-closest distance of the gripper that came nearest and its median height above the object there. A policy whose
-gripper reaches the object's xy but stays centimetres above it has learned the approach and not the descent; one
-that ends far off in xy does not know where the object is.
+first REPORTED evaluation seed group as `maeact eval --group G` plays them
+(:func:`maeact.diagnose.harness.closed_loop`), and at every step the surface distance from each gripper (the nearer
+of its two finger geoms) to each object of the task (MuJoCo's ``mj_geomDistance``: 0 when touching). Per episode:
+the reward stage reached and, per object and gripper, the closest distance, its step and the vector from the
+object's nearest point to the finger's there (dx, dy, dz). The table gives, per checkpoint and task, the episodes
+reaching stage 1 (first contact) and, per object, the median closest distance of the gripper that came nearest and
+its median height above the object there. A policy whose gripper reaches the object's xy but stays centimetres above
+it has learned the approach and not the descent; one that ends far off in xy does not know where the object is.
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ import argparse
 import mujoco
 import numpy as np
 
-from maeact.diagnose.harness import Diagnostic, add_no_te, closed_loop
+from maeact.diagnose.harness import Diagnostic, closed_loop, closed_loop_options
 from maeact.envs.rewards import LEFT_FINGERS, RIGHT_FINGERS
 from maeact.envs.tasks import get_task
 
@@ -137,5 +137,5 @@ DIAGNOSTIC = Diagnostic(
     markdown=markdown,
     episodes=10,
     tasks=True,
-    options=add_no_te,
+    options=closed_loop_options,
 )

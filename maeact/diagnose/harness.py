@@ -5,9 +5,10 @@ the options it adds, ``run`` (its inputs -> one JSON document) and ``markdown`` 
 Every diagnostic then shares one command and one output layout: the table on stdout, and with ``--out x.json``
 the document in ``x.json`` and the table in ``x.md`` beside it; ``--report x.json`` reprints a saved table.
 
-Closed-loop diagnostics measure the simulation inside evaluation episodes: :func:`closed_loop` runs checkpoints x
-tasks x the first reported episodes with ``maeact eval``'s own rollout worker and hands every step to a
-:class:`StepProbe` (so what they measure is what ``eval.json`` reports, episode for episode).
+Closed-loop diagnostics measure the simulation inside evaluation episodes: :func:`closed_loop` plays checkpoints x
+tasks x the first reported episodes through ``maeact eval``'s own planning and lockstep groups (G of them a policy
+call, ``--group``) and hands every step of each to a :class:`StepProbe`, so what they measure is what an
+``eval.json`` of the same G reports, episode for episode.
 """
 
 from __future__ import annotations
@@ -140,39 +141,97 @@ class StepProbe(Protocol):
     def record(self) -> dict: ...
 
 
+class ProbedEnv:
+    """An evaluation env that hands each step's tensordict to the probe of the episode it plays (and is that env
+    in every other respect)."""
+
+    def __init__(self, env: Any, probes: list[StepProbe], slot: int) -> None:
+        self.env, self.probes, self.slot = env, probes, slot
+
+    def step(self, td: TensorDictBase) -> TensorDictBase:
+        td = self.env.step(td)
+        self.probes[self.slot].step(self.env, td)
+        return td
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.env, name)
+
+
+def probed_worker():
+    """A `maeact.evaluation.rollout.RolloutWorker` whose envs are :class:`ProbedEnv`: the k-th env of a lockstep
+    group feeds ``worker.probes[k]``, so a group is measured as `maeact eval` plays it (its own code path)."""
+    from maeact.evaluation.rollout import RolloutWorker
+
+    class ProbedWorker(RolloutWorker):
+        def __init__(self) -> None:
+            super().__init__()
+            self.probes: list[StepProbe] = []
+
+        def env(self, *settings: Any, slot: int = 0) -> ProbedEnv:
+            return ProbedEnv(super().env(*settings, slot=slot), self.probes, slot)
+
+    return ProbedWorker()
+
+
+def play_probed(ckpt: Path, protocol: Any, probe: Callable[[str], StepProbe], progress: str = "") -> list[dict]:
+    """Every episode of ``protocol`` (an `maeact.evaluation.EvalProtocol`) on ``ckpt``, in report order, played as
+    `maeact eval` plays them (planned into lockstep groups of the protocol's G, one batched policy call per step),
+    each measured by a fresh ``probe(task)``: ``{"episode", "stage", "success", **probe.record()}`` per episode.
+    An episode's trajectory depends on G alone, so these are the episodes of any report of that protocol at G."""
+    import torch
+    from tqdm import tqdm
+
+    from maeact.evaluation.driver import load_checked
+    from maeact.evaluation.lockstep import play_group
+    from maeact.evaluation.plan import plan_groups, plan_jobs
+
+    _, recipe, processor = load_checked(str(ckpt))
+    protocol = protocol.resolved(recipe)
+    groups = plan_groups(plan_jobs(str(ckpt), protocol, processor), protocol.group)
+    worker, episodes = probed_worker(), []
+    for group in tqdm(groups, desc=progress or str(ckpt), unit="group", file=sys.stderr):
+        worker.probes[:] = [probe(job.task) for job in group.jobs]
+        with torch.no_grad():
+            results = play_group(group, worker)
+        episodes += [{"episode": r.episode, "stage": r.max_reward, "success": r.success, **measure.record()}
+                     for r, measure in zip(results, worker.probes, strict=True)]  # fmt: skip
+    return episodes
+
+
+def closed_loop_protocol(args: argparse.Namespace, tasks: Sequence[str]):
+    """The protocol a closed-loop diagnostic plays: ``tasks`` x the first ``args.episodes`` episodes of the first
+    REPORTED seed group (100000 + i), with temporal ensemble unless ``args.no_te``, in lockstep groups of
+    ``args.group`` (`maeact eval`'s defaults otherwise: the first rows of such a report, in that mode)."""
+    from maeact.evaluation import EvalProtocol
+
+    mode = "off" if args.no_te else "on"
+    return EvalProtocol(tasks=tuple(tasks), episodes=args.episodes, seeds=1, temporal_ensemble=mode, group=args.group)
+
+
 def closed_loop(
     args: argparse.Namespace,
     probe: Callable[[str], StepProbe],
     summary: Callable[[list[dict]], dict],
     tasks: Sequence[str] | None = None,
 ) -> dict[str, dict[str, dict]]:
-    """checkpoint -> task -> ``{"summary", "episodes"}`` over the first ``args.episodes`` episodes of the first
-    REPORTED seed group (100000 + i, with temporal ensemble unless ``args.no_te``: the first rows of the
-    checkpoint's ``maeact eval`` report in that mode), each measured by a fresh ``probe(task)``. ``tasks``
-    (default ``args.tasks``, else every task of the checkpoint) must be tasks the checkpoint was trained on."""
-    import torch
-    from tqdm import tqdm
-
-    from maeact.evaluation.rollout import EVAL_SEED_BASE, EpisodeJob, RolloutWorker
-
-    worker, results = RolloutWorker(), {}
-    te = not args.no_te
+    """checkpoint -> task -> ``{"summary", "episodes"}`` of :func:`closed_loop_protocol`'s episodes, each measured
+    by a fresh ``probe(task)`` (:func:`play_probed`). ``tasks`` (default ``args.tasks``, else every task of the
+    checkpoint) must be tasks the checkpoint was trained on."""
+    results = {}
     for ckpt in args.inputs:
-        name = str(ckpt) if te else f"{ckpt} (no TE)"
+        name = f"{ckpt} (no TE)" if args.no_te else str(ckpt)
         results[name] = {}
         for task in checkpoint_tasks(ckpt, tasks or args.tasks):
-            episodes = []
-            for i in tqdm(range(args.episodes), desc=f"{ckpt} {task}", unit="episode", file=sys.stderr):
-                measure = probe(task)
-                job = EpisodeJob(str(ckpt), task, EVAL_SEED_BASE, i, te, render_size=None, shadows=False)
-                with torch.no_grad():
-                    result = worker.run(job, on_step=measure.step)
-                episodes.append({"episode": i, "stage": result.max_reward, "success": result.success,
-                                 **measure.record()})  # fmt: skip
+            episodes = play_probed(ckpt, closed_loop_protocol(args, [task]), probe, f"{ckpt} {task}")
             results[name][task] = {"summary": summary(episodes), "episodes": episodes}
     return results
 
 
-def add_no_te(parser: argparse.ArgumentParser) -> None:
-    """The closed-loop diagnostics' mode switch (their results are named ``<ckpt> (no TE)`` without it)."""
+def closed_loop_options(parser: argparse.ArgumentParser) -> None:
+    """The closed-loop diagnostics' protocol options: the mode (results are named ``<ckpt> (no TE)`` without the
+    ensemble) and the lockstep group G."""
+    from maeact.evaluation.protocol import DEFAULT_GROUP
+
     parser.add_argument("--no-te", action="store_true", help="without temporal ensemble (chunks played whole)")
+    parser.add_argument("--group", type=int, default=DEFAULT_GROUP, help="G, episodes played in lockstep (default "
+                        f"{DEFAULT_GROUP}, maeact eval's; a report's G plays its episodes; 1: batch 1)")  # fmt: skip

@@ -1,18 +1,18 @@
 """How closed-loop insertions fail: where the peg is relative to the socket when an episode ends.
 
     maeact diagnose insertion_endpoint --ckpt runs/cpu-study-2/<row>/seed0/last.pt [...]
-        [--episodes 30] [--out <file>.json]
+        [--episodes 30] [--no-te] [--group G] [--out <file>.json]
 
-For every checkpoint, the first ``--episodes`` insertion episodes of the first REPORTED evaluation seed group
-(:func:`maeact.diagnose.harness.closed_loop`: the successes agree with eval.json), and at every step the peg's pose
-in the socket's frame: the axial gap between the peg's end face and the pin's (0 = touching, the success stage;
-the pin sits on the socket's axis at its centre), the lateral offset of the peg's axis from the socket's (the peg
-must be within 8 mm of it to enter the 36 mm bore with its 20 mm section) and the angle between the two axes. The
-closest approach is the step where the peg's face is nearest the pin's face; the table splits the episodes by
-how the approach ended, at the first peg-socket contact (reward stage 3): a clean entry (the first contact is
-already at the pin) or the peg's face on the socket's rim (more than 1 cm short of the pin), each with its
-successes; then the failed episodes' median gap, lateral offset and angle at their closest approach, and the
-median lateral offset at the first contact of failed and of successful episodes.
+For every checkpoint, the first ``--episodes`` insertion episodes of the first REPORTED evaluation seed group as
+`maeact eval --group G` plays them (:func:`maeact.diagnose.harness.closed_loop`: the successes agree with an
+eval.json of that G), and at every step the peg's pose in the socket's frame: the axial gap between the peg's end
+face and the pin's (0 = touching, the success stage; the pin sits on the socket's axis at its centre), the lateral
+offset of the peg's axis from the socket's (the peg must be within 8 mm of it to enter the 36 mm bore with its 20 mm
+section) and the angle between the two axes. The closest approach is the step where the peg's face is nearest the
+pin's face; the table splits the episodes by how the approach ended, at the first peg-socket contact (reward stage
+3): a clean entry (the first contact is already at the pin) or the peg's face on the socket's rim (more than 1 cm
+short of the pin), each with its successes; then the failed episodes' median gap, lateral offset and angle at their
+closest approach, and the median lateral offset at the first contact of failed and of successful episodes.
 A policy that fails with the peg aligned but short pushes too little; one that fails with the peg off-axis or
 tilted misaims, which is where precision in the last phases shows.
 """
@@ -23,7 +23,7 @@ import argparse
 
 import numpy as np
 
-from maeact.diagnose.harness import Diagnostic, add_no_te, closed_loop
+from maeact.diagnose.harness import Diagnostic, closed_loop, closed_loop_options
 
 CONTACT_STAGE = 3
 """Insertion's reward stage 3: the lifted peg touches the socket (how the approach ends, before insertion)."""
@@ -118,11 +118,5 @@ def markdown(document: dict, args: argparse.Namespace | None = None) -> str:
     return "\n".join([TABLE_HEAD, *(table_row(name, summary(r["episodes"])) for name, r in document.items())])
 
 
-DIAGNOSTIC = Diagnostic(
-    name="insertion_endpoint",
-    help=__doc__,
-    run=run,
-    markdown=markdown,
-    episodes=30,
-    options=add_no_te,
-)
+DIAGNOSTIC = Diagnostic(name="insertion_endpoint", help=__doc__, run=run, markdown=markdown, episodes=30,
+                        options=closed_loop_options)  # fmt: skip

@@ -10,6 +10,8 @@ the JSON (its text, or, on a CPU whose float rounding differs, its numbers to 1e
 
 from __future__ import annotations
 
+import dataclasses
+import hashlib
 import json
 from pathlib import Path
 
@@ -21,8 +23,8 @@ from maeact.cli import main
 from maeact.config import load_recipe
 from maeact.data.dataset import TaskDatasets
 from maeact.diagnose import DIAGNOSTICS, load_diagnostic
-from maeact.diagnose.harness import INPUT_FLAGS
-from maeact.evaluation import SELECTION_SEED_BASE, evaluate
+from maeact.diagnose.harness import INPUT_FLAGS, play_probed
+from maeact.evaluation import SELECTION_SEED_BASE, EvalProtocol, evaluate
 from maeact.modules import build_policy
 from tests.conftest import TINY_MAE_ACT
 from tests.scripts import ROOT, fresh_python
@@ -32,9 +34,9 @@ CKPT = "tiny_row/seed0/best_success.pt"
 CASES: dict[str, list[str]] = {
     stem: line.replace("CKPT", CKPT).split()
     for stem, line in {
-        "closest_approach": "closest_approach --ckpt CKPT --tasks transfer_cube --episodes 1",
-        "closest_approach_no_te": "closest_approach --ckpt CKPT --tasks transfer_cube --episodes 1 --no-te",
-        "insertion_endpoint": "insertion_endpoint --ckpt CKPT --episodes 1",
+        "closest_approach": "closest_approach --ckpt CKPT --tasks transfer_cube --episodes 1 --group 1",
+        "closest_approach_no_te": "closest_approach --ckpt CKPT --tasks transfer_cube --episodes 1 --no-te --group 1",
+        "insertion_endpoint": "insertion_endpoint --ckpt CKPT --episodes 1 --group 1",
         "phase_error": "phase_error --ckpt CKPT --data-root data --joints 6,13 --qpos-noise 0.5 --phases 4 "
         "--horizons 5",
         "phase_error_heldout": "phase_error --ckpt CKPT --heldout-root data",
@@ -46,7 +48,8 @@ CASES: dict[str, list[str]] = {
         "--samples 2000",
     }.items()
 }
-"""fixture stem -> the arguments (the old script's, in `maeact diagnose` form)."""
+"""fixture stem -> the arguments (the old script's, in `maeact diagnose` form; the scripts played each episode alone,
+at batch 1: ``--group 1``)."""
 
 
 @pytest.fixture(scope="module")
@@ -97,6 +100,35 @@ def test_each_diagnostic_writes_what_its_old_script_wrote(work, stem, monkeypatc
         assert table == (FIXTURES / f"{stem}.md").read_text()
     else:
         assert len(table.splitlines()) >= 3 and table.startswith("| ")
+
+
+class QposDigest:
+    """A step probe that digests each step's next qpos, as `maeact eval` digests an episode's trajectory."""
+
+    def __init__(self, task: str) -> None:
+        self.digest, self.steps, self.envs = hashlib.sha1(), 0, set()
+
+    def step(self, env, td) -> None:
+        self.digest.update(td["next", "observation", "qpos"].numpy().tobytes())
+        self.steps, self.envs = self.steps + 1, self.envs | {id(env)}
+
+    def record(self) -> dict:
+        return {"digest": self.digest.hexdigest(), "steps": self.steps, "env": self.envs.pop()}
+
+
+def test_the_closed_loop_measures_the_episodes_an_evaluation_of_its_group_plays(work):
+    """Three episodes in lockstep groups of 2 (the second padded): each probe sees every step of its own episode in
+    its own env of the group, the very trajectory `maeact eval` reports at that G (its digest), in report order."""
+    protocol = EvalProtocol(tasks=("transfer_cube",), episodes=3, seeds=1, temporal_ensemble="on", max_steps=30,
+                            group=2)  # fmt: skip
+    probed = play_probed(work / CKPT, protocol, QposDigest)
+    report = evaluate(work / CKPT, protocol, out=work / "eval_g2", progress=False)
+    assert [e["episode"] for e in probed] == [0, 1, 2] and {e["steps"] for e in probed} == {30}
+    assert [(e["digest"], e["stage"]) for e in probed] == [(e["digest"], e["max_reward"]) for e in report["episodes"]]
+    first, second, third = (e["env"] for e in probed)
+    assert first != second and third == first  # two envs stepped side by side; the next group reuses the first
+    alone = play_probed(work / CKPT, dataclasses.replace(protocol, group=1), QposDigest)
+    assert len({e["env"] for e in alone}) == 1  # at G = 1 each episode is played alone, in one env
 
 
 @pytest.mark.parametrize("stem", ["closest_approach", "insertion_endpoint", "phase_error", "phase_error_heldout",
