@@ -150,16 +150,53 @@ class PolicyProcessor:
         if self.observation == "images":
             out["images"] = {c: self._image(env_obs["images", c]) for c in self.cameras}
         else:
-            if env_task not in self.tasks:
-                raise ValueError(
-                    f"a state-only policy trained on {self.tasks} cannot run {env_task!r}: its object slots "
-                    "exist only for the training tasks"
-                )
-            index = self.tasks.index(env_task)
+            index = self._task_index(env_task)
             current = env_obs["env_state"]
             out["env_state"] = self._object_state(current, index)
             out["env_state_start"] = self._object_state(current if start_state is None else start_state, index)
         return TensorDict({"observation": out}, batch_size=[]).unsqueeze(0)
+
+    def observations_for(
+        self,
+        env_obs: list[TensorDictBase],
+        env_task: str,
+        beliefs: list[int],
+        start_states: list[Tensor | None],
+        device: torch.device | str = "cpu",
+    ) -> TensorDict:
+        """[n]-batched policy observations of n (unbatched) env observations of one task, row i normalised with
+        ``beliefs[i]``'s statistics: what :meth:`observation_for` makes of each, row for row the same values,
+        but stacked once, moved to ``device`` once and resized and normalised there as one batch (a lockstep
+        group's step is one processor call, not n)."""
+        task = torch.tensor(beliefs, device=device)
+        qpos = torch.stack([o["qpos"] for o in env_obs]).to(device).float()
+        out: dict = {"qpos": self.normalize_qpos(qpos, task)}
+        if self.observation == "images":
+            out["images"] = {c: self._images(torch.stack([o["images", c] for o in env_obs]).to(device))
+                             for c in self.cameras}  # fmt: skip
+        else:
+            index = self._task_index(env_task)
+            current = torch.stack([o["env_state"] for o in env_obs])
+            starts = torch.stack([c if s is None else s for c, s in zip(current, start_states, strict=True)])
+            out["env_state"] = self._object_states(current.to(device), index)
+            out["env_state_start"] = self._object_states(starts.to(device), index)
+        return TensorDict({"observation": out}, batch_size=[len(env_obs)], device=device)
+
+    def _task_index(self, env_task: str) -> int:
+        if env_task not in self.tasks:
+            raise ValueError(
+                f"a state-only policy trained on {self.tasks} cannot run {env_task!r}: its object slots exist "
+                "only for the training tasks"
+            )
+        return self.tasks.index(env_task)
+
+    def _object_states(self, env_state: Tensor, task_index: int) -> Tensor:
+        """[n, s] object states of a training task -> [n, S] slots in the layout, normalised."""
+        slots, owned = self._slots
+        state = torch.zeros(env_state.shape[0], owned.shape[1], device=env_state.device)
+        state[:, slots[task_index].to(env_state.device)] = env_state.float()
+        task = torch.full((env_state.shape[0],), task_index, device=env_state.device)
+        return self.normalize_env_state(state, task)
 
     def _object_state(self, env_state: Tensor, task_index: int) -> Tensor:
         """The simulator's object state of a training task -> its slots in the layout, normalised."""
@@ -179,9 +216,13 @@ class PolicyProcessor:
         return RenderSettings((int(height), int(width)), bool(settings["shadows"]), int(settings["multisample"]))
 
     def _image(self, frame: Tensor) -> Tensor:
-        if self.image_size is None or tuple(frame.shape[-2:]) == tuple(self.image_size):
-            return frame
-        return resize_images(frame[None], tuple(self.image_size))[0]
+        return self._images(frame[None])[0]
+
+    def _images(self, frames: Tensor) -> Tensor:
+        """(N, 3, H, W) rendered frames -> the policy's input size (one resize for the batch)."""
+        if self.image_size is None or tuple(frames.shape[-2:]) == tuple(self.image_size):
+            return frames
+        return resize_images(frames, tuple(self.image_size))
 
     # -- persistence -------------------------------------------------------------------------------------------
     def state_dict(self) -> dict:

@@ -23,36 +23,40 @@ from maeact.precision import images_channels_last
 
 class GroupPolicy:
     """A `maeact.deploy.DeployedPolicy`'s network, executor and processor driven for ``n`` episodes at batch
-    ``size`` (n <= size): observations in per episode, one query for all, raw actions out per episode."""
+    ``size`` (n <= size): observations in per episode, one processor call and one query for all, raw actions out
+    per episode. The group's tensors stay on the policy's device from the processor's input to the raw actions:
+    per control step one transfer in and one out for the whole group (the actions; with a prototype, its psi
+    and beliefs too), never one per episode."""
 
     def __init__(self, deployed, n: int, size: int) -> None:
         self.deployed, self.n, self.size = deployed, n, size
         self.processor, self.tap = deployed.processor, deployed.tap
         self.beliefs = [0] * n
         self.starts: list[torch.Tensor | None] = [None] * n
+        self.probs: torch.Tensor | None = None
+        """psi of the last query for the real episodes, on the host (None without a prototype)."""
 
-    def _row(self, env_td: TensorDictBase, i: int) -> TensorDict:
-        d = self.deployed
-        return self.processor.observation_for(env_td["observation"], d.env_task, self.beliefs[i], self.starts[i])
-
-    def _batch(self, rows: list[TensorDict]) -> TensorDict:
-        td = torch.cat([*rows, *[rows[-1]] * (self.size - self.n)]).to(self.deployed.device)
-        return images_channels_last(td) if self.deployed.channels_last else td
+    def _batch(self, env_tds: list[TensorDictBase]) -> TensorDict:
+        """The group's policy input in one processor call (resize and normalisation as one batch); the spare
+        rows repeat the last episode's."""
+        d, pad = self.deployed, self.size - self.n
+        obs = [td["observation"] for td in env_tds]
+        td = self.processor.observations_for([*obs, *[obs[-1]] * pad], d.env_task,
+                                             [*self.beliefs, *[self.beliefs[-1]] * pad],
+                                             [*self.starts, *[self.starts[-1]] * pad], d.device)  # fmt: skip
+        return images_channels_last(td) if d.channels_last else td
 
     def _inputs(self, env_tds: list[TensorDictBase]) -> TensorDict:
-        """The group's policy input; where it depends on the belief, each episode's is made again with the one
-        its prototype then holds (as `DeployedPolicy.policy_input` does for one episode)."""
-        rows = [self._row(td, i) for i, td in enumerate(env_tds)]
-        td = self._batch(rows)
+        """The group's policy input; where it depends on the belief, it is made again with the beliefs the
+        prototype then holds (as `DeployedPolicy.policy_input` does for one episode)."""
+        td = self._batch(env_tds)
         if self.processor.needs_belief:
             with torch.no_grad():
                 probs = self.tap.infer(td.clone())[TASK_PROBS]
-            seen = [int(p.argmax()) for p in probs[: self.n]]
-            changed = [i for i in range(self.n) if seen[i] != self.beliefs[i]]
-            for i in changed:
-                self.beliefs[i] = seen[i]
-                rows[i] = self._row(env_tds[i], i)
-            td = self._batch(rows) if changed else td
+            seen = probs[: self.n].argmax(-1).tolist()
+            if seen != self.beliefs:
+                self.beliefs = seen
+                td = self._batch(env_tds)
         return td
 
     @torch.no_grad()
@@ -68,22 +72,19 @@ class GroupPolicy:
         else:  # plays the chunks in hand: the observations are not read
             td = TensorDict({}, batch_size=[self.size], device=d.device)
         td["is_init"] = torch.full((self.size, 1), first, device=d.device)
-        action = d.executor(td)[ACTION]
-        self.beliefs = [self._believed(i) for i in range(self.n)]
-        return [self.processor.action(action[i : i + 1], self.beliefs[i])[0].cpu() for i in range(self.n)]
-
-    def _believed(self, i: int) -> int:
+        action = d.executor(td)[ACTION][: self.n]
         last = self.tap.last
-        if last is None or TASK_PROBS not in last.keys(include_nested=True):
-            return self.beliefs[i]
-        return int(last[TASK_PROBS][i].argmax())
+        keys = [] if last is None else last.keys(include_nested=True)
+        if TASK_PROBS in keys:
+            self.beliefs = last[TASK_PROBS][: self.n].argmax(-1).tolist()
+        key = PROTOTYPE_PROBS if PROTOTYPE_PROBS in keys else TASK_PROBS
+        self.probs = last[key][: self.n].cpu() if key in keys else None
+        task = torch.tensor(self.beliefs, device=action.device)
+        return list(self.processor.unnormalize_action(action, task).cpu().unbind(0))
 
     def task_probs(self, i: int) -> torch.Tensor | None:
         """psi of the last query for episode ``i`` (None without a prototype)."""
-        last = self.tap.last
-        keys = [] if last is None else last.keys(include_nested=True)
-        key = PROTOTYPE_PROBS if PROTOTYPE_PROBS in keys else TASK_PROBS
-        return last[key][i].cpu() if key in keys else None
+        return None if self.probs is None else self.probs[i]
 
     def action_chunk(self, i: int) -> torch.Tensor | None:
         last = self.tap.last

@@ -496,3 +496,54 @@ def test_lockstep_g1_plays_the_batch_1_episodes_and_groups_resume_whole(untraine
         EvalProtocol(group=0)
     with pytest.raises(TypeError, match="unknown evaluation protocol setting 'episode'"):
         evaluate(untrained_ckpt, episode=3, progress=False)
+
+
+@pytest.fixture(scope="module")
+def resized_image_ckpt(tiny_dataset_root, tmp_path_factory):
+    """A real (untrained) ACT image checkpoint that sees 12x16 frames resized from the 24x32 renders."""
+    tmp = tmp_path_factory.mktemp("resized_ckpt")
+    recipe = load_recipe(None, ["name=tiny_resized", f"data.root={tiny_dataset_root}", f"data.cache_dir={tmp / 'c'}",
+                                "data.tasks=[transfer_cube]", "model.observation=images", "data.image_size=[12,16]",
+                                *TINY_MODEL])  # fmt: skip
+    ds = TaskDatasets.build(recipe.data, chunk_size=10, observation="images", progress=False)
+    torch.manual_seed(0)
+    return save_checkpoint(
+        tmp / "best.pt", recipe=recipe, policy=build_policy(recipe.model), processor=ds.processor, step=0
+    )
+
+
+def test_image_lockstep_resizes_the_group_at_once_and_no_episode_depends_on_its_group(
+    resized_image_ckpt, tmp_path, monkeypatch
+):
+    """An image policy in lockstep: the group's frames are resized (and normalised) in one processor call per
+    control step, not one per episode; an episode's trajectory is the same whichever episodes share its group
+    and wherever it sits in it (padded rows included), and the report is identical for 1 and 2 workers and for
+    1 and 2 shards."""
+    import maeact.processor
+    from maeact.evaluation import EvalProtocol, merge_reports
+    from maeact.evaluation.driver import load_checked
+    from maeact.evaluation.lockstep import play_group
+    from maeact.evaluation.plan import EpisodeGroup, plan_jobs
+    from maeact.evaluation.rollout import RolloutWorker
+
+    ckpt, g = str(resized_image_ckpt), 3
+    protocol = EvalProtocol(episodes=4, seeds=1, max_steps=6, temporal_ensemble="on", group=g)
+    _, recipe, processor = load_checked(ckpt)
+    jobs = plan_jobs(ckpt, protocol.resolved(recipe), processor)
+    resized = []
+    resize = maeact.processor.resize_images
+    monkeypatch.setattr(maeact.processor, "resize_images", lambda x, size: resized.append(x.shape) or resize(x, size))
+    worker, a = RolloutWorker(), jobs[0]
+    layouts = {"first": [a, *jobs[1:g]], "last": [*jobs[2 : 2 + g - 1], a], "alone, padded": [a]}
+    digests = {}
+    for name, members in layouts.items():
+        resized.clear()
+        digests[name] = play_group(EpisodeGroup(tuple(members), g), worker)[members.index(a)].digest
+        assert [tuple(s) for s in resized] == [(g, 3, 24, 32)] * 6  # the whole group, once a step
+    assert len(set(digests.values())) == 1, digests
+    monkeypatch.undo()
+    kwargs = {"episodes": 4, "seeds": 1, "max_steps": 6, "temporal_ensemble": "on", "group": g, "progress": False}
+    one = evaluate(ckpt, workers=1, out=tmp_path / "w1", **kwargs)
+    two = evaluate(ckpt, workers=2, out=tmp_path / "w2", **kwargs)
+    merged = merge_reports([evaluate(ckpt, shard=(i, 2), out=tmp_path / f"s{i}", **kwargs) for i in range(2)])
+    assert _digests(one) == _digests(two) == _digests(merged) and one["episodes"][0]["digest"] == digests["first"]
