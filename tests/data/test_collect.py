@@ -37,16 +37,8 @@ def test_collected_episodes_are_good_and_well_formed(tiny_dataset_root):
         assert np.abs(ep.qpos[1:, :6] - ep.action[:-1, :6]).mean() < 0.05
 
 
-def test_same_seed_identical_files_regardless_of_workers(tiny_cube, tmp_path):
-    other = tmp_path / "again"
-    collect("transfer_cube", 2, other, seed=0, workers=2, **TINY)
-    for a, b in zip(list_episodes(tiny_cube), list_episodes(other), strict=True):
-        for x, y in zip(_arrays(a), _arrays(b), strict=True):
-            np.testing.assert_array_equal(x, y)
-
-
 def test_different_seed_different_objects(tiny_cube, tmp_path):
-    collect("transfer_cube", 1, tmp_path / "s1", seed=1, **TINY)
+    collect("transfer_cube", 1, tmp_path / "s1", seed=1, **{**TINY, "cameras": ()})  # objects only: no frames
     ours = read_episode(list_episodes(tiny_cube)[0]).env_state[0]
     theirs = read_episode(list_episodes(tmp_path / "s1")[0]).env_state[0]
     assert not np.array_equal(ours, theirs)
@@ -60,12 +52,12 @@ def test_resume_skips_present_and_rewrites_corrupt(tiny_cube, tmp_path):
     (folder / "meta.json").write_text((tiny_cube / "meta.json").read_text())
     report = collect("transfer_cube", 2, folder, seed=0, **TINY)
     assert (report.written, report.skipped) == (0, 2)
-    # A truncated file (a crash outside our atomic writes, a bad copy) is recorded again.
+    # A truncated file (a crash outside our atomic writes, a bad copy) is recorded again, the good one kept.
     bad = folder / "episode_1.hdf5"
     bad.write_bytes(bad.read_bytes()[:1000])
-    report = collect("transfer_cube", 3, folder, seed=0, **TINY)
-    assert (report.written, report.skipped) == (2, 1)
-    assert len(list_episodes(folder)) == 3
+    report = collect("transfer_cube", 2, folder, seed=0, **TINY)
+    assert (report.written, report.skipped) == (1, 1)
+    assert len(list_episodes(folder)) == 2
     np.testing.assert_array_equal(_arrays(bad)[1], _arrays(tiny_cube / "episode_1.hdf5")[1])
 
 
@@ -119,7 +111,7 @@ def test_too_few_successes_is_a_clear_error(tmp_path):
 
 
 def test_keep_failed_records_attempts_in_order(tmp_path):
-    report = collect("transfer_cube", 1, tmp_path / "kf", seed=7, keep_failed=True, **TINY)
+    report = collect("transfer_cube", 1, tmp_path / "kf", seed=7, keep_failed=True, **{**TINY, "cameras": ()})
     assert [a.seed for a in report.kept] == [7]
     with h5py.File(tmp_path / "kf" / "episode_0.hdf5") as f:
         assert f.attrs["episode_seed"] == 7
@@ -137,15 +129,18 @@ def test_cli_errors_are_one_line(capsys, tmp_path):
 
 
 def test_cli_collect(capsys, tmp_path):
+    """The command collects (no camera: a state-only dataset; the image flags reach collect() in the shard and
+    multisampling tests)."""
     out = tmp_path / "cli"
-    code = main(["collect", "--task", "transfer_cube", "--episodes", "1", "--out", str(out),
-                 "--image-size", "24x32", "--no-shadows"])  # fmt: skip
-    assert code == 0
+    assert main(["collect", "--task", "transfer_cube", "--episodes", "1", "--out", str(out), "--cameras", ""]) == 0
     assert "scripted success 1/1" in capsys.readouterr().out
-    assert len(list_episodes(out)) == 1
+    assert len(list_episodes(out)) == 1 and read_episode(list_episodes(out)[0]).images == {}
 
 
 def test_shards_together_are_the_unsharded_dataset(tiny_cube, tmp_path):
+    """Two shards, each collected by one process (in this one, then the CLI), give byte for byte the files the
+    fixture's two collection workers wrote: a dataset is the same for any worker count and shard split, and the
+    same seed gives the same files."""
     shared = tmp_path / "shared"
     first = collect("transfer_cube", 2, shared, seed=0, shard=(0, 2), **TINY)
     assert [p.name for p in list_episodes(shared)] == ["episode_0.hdf5"] and first.written == 1
