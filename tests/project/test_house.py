@@ -92,9 +92,8 @@ def test_no_module_of_the_package_is_over_400_lines():
 
 
 PATH_EDITS = {"insert", "append", "extend", "remove", "pop", "clear"}
-PENDING = {"scripts/gpu_check.py"}
-"""Files that still edit it, changed under another issue (58 owns scripts/gpu_check.py: ``from bench.policy import
-...`` instead of its insert); the test fails once one is fixed and still listed."""
+PENDING: set[str] = set()
+"""Files that still edit it, changed under another issue; the test fails once one is fixed and still listed."""
 
 
 def _edits_sys_path(tree: ast.AST) -> bool:
