@@ -40,6 +40,8 @@ def evaluate(
     resume: bool = True,
     progress: bool = True,
     stop: Callable[[], bool] | None = None,
+    record_frames: bool = True,
+    on_recorded: Callable[[list[EpisodeResult]], None] | None = None,
     **settings: Any,
 ) -> dict:
     """Evaluate a checkpoint under ``protocol`` (`EvalProtocol`; ``settings`` change single fields of it, e.g.
@@ -53,6 +55,9 @@ def evaluate(
     ``record``: the first K episodes of each task's first mode and seed group are recorded (and always rerun).
     ``shard=(i, n)`` runs only every n-th lockstep group starting at the i-th (0-based), a deterministic slice of
     the same protocol: `maeact.evaluation.merge_reports` of all n shards equals the unsharded run.
+    ``record_frames`` false records a state-only policy's episodes without rendering a camera for them;
+    ``on_recorded``, if given, receives the recorded episodes (with their frames) once the report is written,
+    instead of ``rollouts.rrd`` (a training run records its selection rollouts into its own recording).
     ``stop``: asked after every control step (every half second while workers run the groups); once it says
     true, the evaluation raises :class:`EvaluationStopped`, its finished groups journalled for a rerun to reuse
     (the group under way is abandoned: the rerun plays it again, whole). A
@@ -67,13 +72,19 @@ def evaluate(
     payload, recipe, processor = load_checked(ckpt)
     protocol = protocol.resolved(recipe)
     out = Path(out) if out else Path(ckpt).parent / "eval"
-    groups = shard_groups(plan_groups(plan_jobs(ckpt, protocol, processor, record), protocol.group), shard)
+    jobs = plan_jobs(ckpt, protocol, processor, record, record_frames)
+    groups = shard_groups(plan_groups(jobs, protocol.group), shard)
     sha = checkpoint_hash(ckpt)
     with exclusive_folder(out):  # one evaluation writes into it at a time (its journal)
         journal = EpisodeJournal(out, sha, protocol.digest(), protocol.group)
         results, kept = run_groups(groups, journal, resume=resume, workers=workers, progress=progress, stop=stop)
+        recorded = [r for r in results if r.frames is not None]
+        if on_recorded is not None:  # the recording is the caller's
+            results = [dataclasses.replace(r, frames=None) for r in results]
         report = write_report(out, ckpt, payload, recipe, protocol, results, sha, shard=shard, resumed=kept)
         journal.close(remove=True)
+    if on_recorded is not None and recorded:
+        on_recorded(recorded)
     return report
 
 
@@ -180,7 +191,9 @@ def _run(
 
     def finished(group: EpisodeGroup, results: list[EpisodeResult]) -> None:
         if journal is not None:
-            journal.append_group([(job_key(j), r) for j, r in zip(group.jobs, results, strict=True) if not j.record])
+            # a recorded episode too (without its frames), so a rerun without recording reuses its group
+            journal.append_group([(job_key(j), dataclasses.replace(r, frames=None))
+                                  for j, r in zip(group.jobs, results, strict=True)])  # fmt: skip
         out.append(results)
         bar.update(len(results))
 

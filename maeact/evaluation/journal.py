@@ -57,8 +57,9 @@ def exclusive_folder(folder: str | Path) -> Iterator[None]:
 
 
 def job_key(job: EpisodeJob) -> str:
-    """What makes two jobs the same episode (the checkpoint is the journal's, the record flag changes nothing)."""
-    return json.dumps({k: v for k, v in asdict(job).items() if k not in ("ckpt", "record")}, sort_keys=True)
+    """What makes two jobs the same episode (the checkpoint is the journal's, the record flags change nothing)."""
+    skip = ("ckpt", "record", "record_frames")
+    return json.dumps({k: v for k, v in asdict(job).items() if k not in skip}, sort_keys=True)
 
 
 class EpisodeJournal:

@@ -10,6 +10,7 @@ were before groups: G = 1 reproduces those reports exactly.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 
 import torch
@@ -105,14 +106,14 @@ def play_group(
     from maeact.envs.aloha import RENDER_KEY
 
     first = group.jobs[0]
-    deployed, tasks, cameras = rollouts.deploy(first)
-    if any(job.record for job in group.jobs) and not cameras:
-        cameras = ("top",)
-    envs = [rollouts.env(first.task, cameras, first.render_size, first.shadows, first.multisample, first.max_steps,
+    deployed, tasks, cameras = rollouts.deploy(dataclasses.replace(first, record=False))  # the policy's cameras
+    # only a recorded episode of a state-only policy renders a camera the policy does not read
+    seen = [cameras or (("top",) if job.record and job.record_frames else ()) for job in group.jobs]
+    envs = [rollouts.env(first.task, seen[k], first.render_size, first.shadows, first.multisample, first.max_steps,
                          slot=k) for k in range(len(group.jobs))]  # fmt: skip
     policy = GroupPolicy(deployed, len(group.jobs), group.size)
     tds = [env.reset(start_td(job)) for env, job in zip(envs, group.jobs, strict=True)]
-    traces = [EpisodeTrace(job, tasks, cameras) for job in group.jobs]
+    traces = [EpisodeTrace(job, tasks, seen[k]) for k, job in enumerate(group.jobs)]
     for t in range(envs[0].max_steps):
         actions = policy.act(tds, first=t == 0)
         reads = deployed.queries_next()

@@ -25,9 +25,12 @@ class EpisodeGroup:
     """G: the batch every policy call has (``len(jobs)`` real episodes, the rest throw-away repeats)."""
 
 
-def plan_jobs(ckpt: str, protocol: EvalProtocol, processor, record: int = 0) -> list[EpisodeJob]:
+def plan_jobs(
+    ckpt: str, protocol: EvalProtocol, processor, record: int = 0, record_frames: bool = True
+) -> list[EpisodeJob]:
     """Every episode job of a resolved ``protocol`` (`EvalProtocol.resolved`), in report order; the first
-    ``record`` episodes of each task's first mode and seed group are recorded."""
+    ``record`` episodes of each task's first mode and seed group are recorded (a state-only policy's with a
+    rendered camera unless ``record_frames`` is false)."""
     modes, seeds = protocol.modes, protocol.seed_list
     execution = {True: {"ensemble_k": protocol.ensemble_k}, False: {"execute_steps": protocol.execute_steps}}
     oracle = {"task_oracle": True} if protocol.task_oracle else {}
@@ -44,6 +47,7 @@ def plan_jobs(ckpt: str, protocol: EvalProtocol, processor, record: int = 0) -> 
                     jobs.append(EpisodeJob(
                         ckpt, task, s, i, te, tuple(size), shade, protocol.max_steps, rec, amp=bool(protocol.amp),
                         channels_last=bool(protocol.channels_last), **execution[te], **oracle, multisample=samples,
+                        record_frames=record_frames,
                     ))  # fmt: skip
     return jobs
 

@@ -81,6 +81,9 @@ class EpisodeJob:
     """The true task routes the decoder instead of the prototype's belief (`maeact.modules.oracle`)."""
     multisample: int = DEFAULT_MULTISAMPLE
     """Samples per pixel of the render, as the training data's (`maeact.envs.render`)."""
+    record_frames: bool = True
+    """A recorded episode of a state-only policy renders the top camera for the recording (an image policy's
+    recording holds the frames it sees either way); off, it records joints, actions, rewards and beliefs only."""
 
 
 @dataclass
@@ -154,7 +157,7 @@ class RolloutWorker:
 
         policy, recipe, processor = self.policy(job.ckpt, job.channels_last)
         cameras = tuple(recipe.model.cameras) if recipe.model.observation == "images" else ()
-        if job.record and not cameras:
+        if job.record and job.record_frames and not cameras:
             cameras = ("top",)
         tasks = list(recipe.data.tasks)
         true_task = tasks.index(job.task) if job.task in tasks else -1
