@@ -109,19 +109,37 @@ def _run_cache(args: argparse.Namespace) -> None:
 
 # -- view ----------------------------------------------------------------------------------------------------
 def add_view(sub) -> None:
-    p = sub.add_parser("view", help="record dataset episodes for the Rerun viewer")
-    p.add_argument("target", type=Path, help="an episode folder or one episode_<i>.hdf5")
+    p = sub.add_parser("view", help="record dataset episodes for the Rerun viewer, or open a run's recording")
+    p.add_argument("target", type=Path, help="an episode folder, one episode_<i>.hdf5, or a training run's folder")
     p.add_argument("--out", type=Path, default=None, help=".rrd file (default next to the data)")
     p.add_argument("--episodes", type=at_least(1), default=None, help="first K episodes of a folder (default all)")
     p.add_argument("--cameras", type=comma_list, default=None, help="comma list (default all)")
+    p.add_argument("--web", action="store_true", help="a run's recording: in the web viewer (port 9090)")
+    p.add_argument("--no-open", action="store_true", help="a run's recording: print the viewer's command only")
     p.set_defaults(func=_run_view)
 
 
 def _run_view(args: argparse.Namespace) -> None:
+    from maeact.folders import RUN_FILES, holds
     from maeact.recording import run_view
 
+    if holds(args.target, RUN_FILES):  # a training run: open its recording (docs/watching.md)
+        _open_run_recording(args.target, web=args.web, open_it=not args.no_open)
+        return
     path = run_view(args.target, args.out, args.episodes, args.cameras)
     print(f"recording: {path}  (open it with `rerun {path}`)")
+
+
+def _open_run_recording(run: Path, *, web: bool, open_it: bool) -> None:
+    import os
+
+    from maeact.recording.view import run_recording, viewer_command
+
+    path, live = run_recording(run)
+    command = viewer_command(live or path, web=web)
+    print(f"{'live: ' + live if live else 'recording: ' + str(path)}  ({' '.join(command)})")
+    if open_it:
+        os.execv(command[0], command)
 
 
 # -- LeRobot datasets ----------------------------------------------------------------------------------------

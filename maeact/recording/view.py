@@ -61,3 +61,32 @@ def _episode_files(target: Path) -> list[Path]:
     if target.suffix != ".hdf5":
         raise ValueError(f"{target} is not an episode file (expected .hdf5); pass an episode_<i>.hdf5 or its folder")
     return [target]
+
+
+def run_recording(run: Path) -> tuple[Path, str | None]:
+    """A training run folder's recording and, while the run trains with ``train.rerun=serve``, its live server's
+    URL (None otherwise); one-line errors for a folder without a recording."""
+    from omegaconf import OmegaConf
+
+    from maeact.data.atomic import lock_held
+    from maeact.recording.run_recording import RUN_RECORDING
+
+    path = Path(run) / RUN_RECORDING
+    config = Path(run) / "config.yaml"
+    train = OmegaConf.load(config).get("train", {}) if config.is_file() else {}
+    live = None
+    if train.get("rerun") == "serve" and lock_held(Path(run) / ".lock"):
+        live = f"rerun+http://127.0.0.1:{train.get('rerun_port', 9876)}/proxy"
+    if not path.is_file() and live is None:
+        raise FileNotFoundError(
+            f"run folder {run} has no {RUN_RECORDING} yet: a run records its selection rollouts there (train.eval_every"
+            " > 0 and train.rerun=file or serve, the default) from its first selection rollout on"
+        )
+    return path, live
+
+
+def viewer_command(target: str | Path, *, web: bool = False) -> list[str]:
+    """The rerun viewer's command line for a file or a gRPC URL (``web``: the web viewer, served on port 9090)."""
+    from maeact.recording.segments import rerun_cli
+
+    return [*rerun_cli(), str(target), *(["--web-viewer"] if web else [])]
