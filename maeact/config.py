@@ -115,6 +115,13 @@ class TrainConfig:
     """Selection episodes per task at each rollout evaluation."""
     eval_max_steps: int | None = None
     """Episode length of those rollouts (null: the task's 400 steps)."""
+    rerun: str = "file"
+    """Watching a run with selection rollouts (docs/watching.md): ``file`` records each rollout's first episode per
+    task, the selection success and the losses into ``<run>/rollouts.rrd`` on a ``train_step`` timeline
+    (`maeact view <run>` opens it); ``serve`` also streams them over gRPC to viewers that connect (port
+    ``rerun_port``); ``off``."""
+    rerun_port: int = 9876
+    """The gRPC port of ``rerun=serve`` (a viewer connects to rerun+http://<host>:<port>/proxy)."""
     compile: bool = False
     """torch.compile the policy."""
     amp: bool | str = "auto"
@@ -322,6 +329,7 @@ def validate(recipe: RecipeConfig) -> None:
 
 LR_SCHEDULES = ("constant", "cosine")
 GRAD_METHODS = ("sum", "pcgrad")
+RERUN_MODES = ("off", "file", "serve")
 
 
 def _validate_train(cfg: TrainConfig) -> None:
@@ -359,6 +367,12 @@ def _validate_train(cfg: TrainConfig) -> None:
     for name in ("amp", "channels_last"):
         if getattr(cfg, name) not in (True, False, "auto"):
             raise RecipeError(f"train.{name} must be true, false or auto, got {getattr(cfg, name)!r}")
+    if cfg.rerun == "False":  # YAML 1.1 reads an unquoted off as false (and on as true: refused below)
+        cfg.rerun = "off"
+    if cfg.rerun not in RERUN_MODES:
+        raise RecipeError(f"train.rerun must be one of {'|'.join(RERUN_MODES)}, got {cfg.rerun!r}")
+    if not 1 <= cfg.rerun_port <= 65535:
+        raise RecipeError(f"train.rerun_port must be a port number 1-65535, got {cfg.rerun_port}")
     if cfg.grad_method not in GRAD_METHODS:
         raise RecipeError(f"train.grad_method must be one of {'|'.join(GRAD_METHODS)}, got {cfg.grad_method!r}")
 

@@ -39,6 +39,7 @@ from maeact.training.seeding import derive_seed, seed_everything, set_determinis
 from maeact.training.selection import EvaluateRollouts, discard_pending_snapshots
 from maeact.training.state import RunState
 from maeact.training.stepper import TrainStepper, build_optimizer
+from maeact.training.watch import rerun_logger
 
 log = logging.getLogger(__name__)
 
@@ -230,6 +231,8 @@ def _assemble(recipe: RecipeConfig, dist: DistContext, progress: bool) -> Traini
 
     run.feed, run.trainer = feed, trainer
     run.loggers = make_loggers(recipe, out, dist, payload, state.step, extra) if dist.is_main else []
+    if dist.is_main and cfg.eval_every > 0 and cfg.rerun != "off":  # watching: docs/watching.md
+        run.loggers.append(rerun_logger(out, steps, cfg.rerun, cfg.rerun_port))
     loggers = run.loggers
     writer = run.writer = CheckpointWriter(run, extra)
     StepCounter(state).register(trainer)
@@ -270,6 +273,7 @@ def _assemble(recipe: RecipeConfig, dist: DistContext, progress: bool) -> Traini
             max_steps=cfg.eval_max_steps,
             loggers=loggers,
             workers=cfg.num_threads or 1,  # the cores the run trains on, one rollout worker each
+            task_names=dataset.tasks,
         )
         run.rollouts.register(trainer)
     SaveCheckpoints(state, cfg.ckpt_every, writer).register(trainer)

@@ -51,7 +51,7 @@ def open_run_folder(recipe: RecipeConfig, out: Path) -> dict | None:
                 f"run's own values (see {out / 'config.yaml'}), or train into a new out= folder"
             )
         return payload
-    stale = [out / n for n in ("metrics", "eval", "best.pt", "best_success.pt") if (out / n).exists()]
+    stale = [out / n for n in ("metrics", "eval", "best.pt", "best_success.pt", "rollouts.rrd") if (out / n).exists()]
     if stale:
         if not recipe.resume:
             raise RunFolderError(

@@ -13,6 +13,7 @@ from torchrl.record.loggers import Logger
 
 from maeact.training.loggers import log_scalars
 from maeact.training.state import RunState, _Hook
+from maeact.training.watch import record_selection, wants_episodes
 
 log = logging.getLogger(__name__)
 
@@ -59,8 +60,11 @@ class EvaluateRollouts(_Hook):
         max_steps: int | None,
         loggers: Sequence[Logger],
         workers: int = 1,
+        task_names: Sequence[str] = (),
     ) -> None:
         self.state = state
+        self.task_names = list(task_names)
+        """The policy's tasks in its order (a recording names the prototype's probabilities by them)."""
         self.every = every
         self.snapshot = snapshot
         self.out = out
@@ -99,6 +103,10 @@ class EvaluateRollouts(_Hook):
         try:
             with torch.random.fork_rng(devices=[]):
                 ckpt = pending if pending.is_file() else self.snapshot(tmp)
+                # the first episode per task, recorded (read, never changed); not in a redo, whose episodes
+                # come from the cut rollout's journal, which holds no frames (a recorded group is always replayed)
+                watched = wants_episodes(self.loggers) and not pending.is_file()
+                recorded: list = []
                 try:
                     report = evaluate(
                         ckpt,
@@ -107,6 +115,9 @@ class EvaluateRollouts(_Hook):
                         out=folder,
                         progress=False,
                         stop=lambda: self.state.stop_signal is not None,
+                        record=1 if watched else 0,
+                        record_frames=False,  # an image policy's frames are recorded; a state-only one renders none
+                        on_recorded=recorded.extend if watched else None,
                     )
                 except EvaluationStopped as stopped:
                     self.state.pending_rollout = self.state.step
@@ -121,6 +132,9 @@ class EvaluateRollouts(_Hook):
             mean = sum(s["success"]["mean"] for s in summary.values()) / len(summary)
             metrics["eval/success_mean"] = mean
             log_scalars(self.loggers, metrics, self.state.step)
+            if recorded:  # after the figures, so the recording's segment holds this point's success too
+                tasks = self.task_names or [r.task for r in recorded]
+                record_selection(self.loggers, self.state.step, recorded, tasks, folder)
             best = self.state.best_success
             if best is None or mean >= best:
                 self.state.best_success = mean
