@@ -1,15 +1,20 @@
 """Evaluation throughput: episodes per minute with 1 and 2 workers, at 480x640 (images) and at the mini size,
 and where one worker's time goes.
 
-    .venv/bin/python bench/eval.py [--episodes 4] [--breakdown-episodes 2] [--data-root data] [--cases 0 1 2]
-    .venv/bin/python bench/eval.py --breakdown-only --breakdown-episodes 2
-    .venv/bin/python bench/eval.py --breakdown-only --cases 2 --chunked [--render-every-step] --data-root <images>
-    .venv/bin/python bench/eval.py --lockstep 4 8 16 [--lockstep-cases 0 1] [--episodes 16]
+    .venv/bin/python -m bench.eval [--episodes 4] [--breakdown-episodes 2] [--data-root data] [--cases 0 1 2]
+    .venv/bin/python -m bench.eval --breakdown-only --breakdown-episodes 2
+    .venv/bin/python -m bench.eval --breakdown-only --cases 2 --chunked [--render-every-step] --data-root <images>
+    .venv/bin/python -m bench.eval --lockstep 4 8 16 [--lockstep-cases 0 1] [--episodes 16]
+    .venv/bin/python -m bench.eval --lockstep 8 --episodes 8 --lockstep-cases 2 --data-root <120x160 images>
 
 ``--lockstep G ...`` runs, per case of LOCKSTEP_CASES, the same checkpoint on the same episodes (transfer cube,
 temporal ensemble, one worker, one torch thread) at batch 1 and in lockstep groups of each G, side by side in one
 run, and prints episodes per minute and the ratio to batch 1; the default G (`maeact.evaluation.DEFAULT_GROUP`)
-is the G whose worst ratio over the cases is the best (a larger G pads more episodes and can lose to cache).
+is the G whose worst ratio over the cases is the best (a larger G pads more episodes and can lose to cache). It
+then prints where the time of those same episodes went (timed by part, as the breakdown below, per episode step)
+against the render + physics floor. The image case (2: 60x80 rendered at 120x160, no shadows) needs episodes
+collected with the top camera (``--data-root``, e.g. ``maeact collect --task transfer_cube --episodes 4
+--image-size 120x160 --no-shadows --out <root>/sim_transfer_cube_scripted``).
 
 The breakdown runs one worker in this process with timers around render, image resize, the policy network,
 the executor's own work (temporal ensemble / chunk queue), physics and the Rerun recording; "other" is the rest
@@ -40,15 +45,16 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from train import D128  # bench/ is the script's folder, first on sys.path
 
 import maeact  # noqa: F401  (before tensordict/dm_control: preloads triton ahead of EGL)
+from bench.train import D128
 from maeact.checkpoint import save_checkpoint
 from maeact.config import RecipeConfig, load_recipe
 from maeact.data.dataset import TaskDatasets
 from maeact.data.hdf5 import EpisodeFileError
 from maeact.evaluation import evaluate
 from maeact.evaluation.driver import inference_settings
+from maeact.evaluation.rollout import worker
 from maeact.modules import build_policy
 
 CASES = (  # name, recipe, render size, recipe overrides
@@ -59,10 +65,13 @@ CASES = (  # name, recipe, render size, recipe overrides
 )
 
 
-LOCKSTEP_CASES = (  # name, recipe, overrides
-    ("six-task MAE-ACT U+K+H D 256, state-only, TE", "mini/mae_act_ukh_six", ()),
-    ("two-task ACT (Unified) D 256, state-only, TE", "mini/act_unified", ()),
+LOCKSTEP_CASES = (  # name, recipe, overrides, render size (None: no camera)
+    ("six-task MAE-ACT U+K+H D 256, state-only, TE", "mini/mae_act_ukh_six", (), None),
+    ("two-task ACT (Unified) D 256, state-only, TE", "mini/act_unified", (), None),
+    ("60x80 image ACT, rendered at 120x160, TE", "mini/act_separate_transfer_cube_images", (), (120, 160)),
 )
+PARTS = ("render", "resize/normalise", "policy", "ensemble", "physics", "recording", "other")
+"""The breakdown's columns (see the module docstring)."""
 
 
 def untrained_checkpoint(
@@ -104,23 +113,20 @@ class StepTimers:
             setattr(owner, attr, original)
 
 
-def breakdown(
-    ckpt: Path, recipe: RecipeConfig, render: tuple[int, int], episodes: int, record: bool, temporal_ensemble: bool
-) -> dict[str, float]:
-    """Milliseconds per control step by component for `episodes` episodes in this process (one worker)."""
+@contextlib.contextmanager
+def timed_parts(timers: StepTimers) -> Iterator[None]:
+    """Timers around each part of an episode's step, in this process (inline evaluation, one worker)."""
     import maeact.deploy
     import maeact.envs.sim
     import maeact.modules.executors
     import maeact.processor
     import maeact.recording.writer
-    from maeact.evaluation.rollout import EpisodeJob, RolloutWorker
 
-    timers, worker, steps = StepTimers(), RolloutWorker(), 0
-    fast = inference_settings(recipe, "auto", "auto")
     patches = [
         (maeact.envs.sim.Sim, "render", "render"),
         (maeact.envs.sim, "step_physics", "physics"),
-        (maeact.processor, "resize_images", "resize"),
+        (maeact.processor.PolicyProcessor, "observation_for", "resize/normalise"),  # batch 1
+        (maeact.processor.PolicyProcessor, "observations_for", "resize/normalise"),  # a lockstep group at once
         (maeact.deploy.PolicyTap, "forward", "policy"),
         (maeact.modules.executors.TemporalEnsemble, "forward", "executor"),
         (maeact.modules.executors.ChunkExecutor, "forward", "executor"),
@@ -130,33 +136,55 @@ def breakdown(
         for owner, attr, name in patches:
             if hasattr(owner, attr):
                 stack.enter_context(timers.around(owner, attr, name))
+        yield
+
+
+def parts_ms(timers: StepTimers, wall: float, steps: int) -> dict[str, float]:
+    """Milliseconds per episode step by part; the executor's own share is the ensemble (its time less the
+    policy's); "other" is the rest of the wall time."""
+    ms = {k: 1e3 * v / steps for k, v in timers.seconds.items()}
+    ms["ensemble"] = ms.pop("executor", 0.0) - ms.get("policy", 0.0)
+    ms["other"] = 1e3 * wall / steps - sum(ms.values())
+    ms["total"] = 1e3 * wall / steps
+    return ms
+
+
+def breakdown(
+    ckpt: Path, recipe: RecipeConfig, render: tuple[int, int], episodes: int, record: bool, temporal_ensemble: bool
+) -> dict[str, float]:
+    """Milliseconds per control step by component for `episodes` episodes in this process (one worker)."""
+    from maeact.evaluation.rollout import EpisodeJob, RolloutWorker
+
+    timers, worker, steps = StepTimers(), RolloutWorker(), 0
+    fast = inference_settings(recipe, "auto", "auto")
+    with timed_parts(timers):
         start = time.perf_counter()
         for i in range(episodes):
             job = EpisodeJob(str(ckpt), "transfer_cube", 100000, i, temporal_ensemble, render, False, record=record,
                              **fast)  # fmt: skip
             steps += worker.run(job).steps
         wall = time.perf_counter() - start
-    ms = {k: 1e3 * v / steps for k, v in timers.seconds.items()}
-    ms["ensemble"] = ms.pop("executor", 0.0) - ms.get("policy", 0.0)  # the executor's own share
-    ms["other"] = 1e3 * wall / steps - sum(ms.values())
-    ms["total"] = 1e3 * wall / steps
-    ms["floor"], ms["policy after render"] = floor_ms(ckpt, render, worker, fast)
+    ms = parts_ms(timers, wall, steps)
+    alone = floor_ms(ckpt, render, worker, fast)
+    ms["floor"] = alone["render"] + alone["physics"] + alone["policy"]
+    ms["policy after render"] = alone["policy after render"]
     return ms
 
 
-def floor_ms(ckpt: Path, render: tuple[int, int], worker, fast: dict[str, bool], n: int = 100) -> tuple[float, float]:
-    """render + policy + physics of the configuration, each measured alone (ms per control step), and the
-    policy's time when each call follows a render."""
+def floor_ms(ckpt: Path, render: tuple[int, int], worker, fast: dict[str, bool], n: int = 100) -> dict[str, float]:
+    """render, physics and the batch-1 policy of the configuration, each measured alone (ms per control step),
+    and the policy's time when each call follows a render."""
     from tensordict import TensorDict
 
     from maeact.deploy import DeployedPolicy
     from maeact.envs.aloha import INIT_ENV_STATE_KEY
     from maeact.envs.assets import step_physics
+    from maeact.envs.render import DEFAULT_MULTISAMPLE
     from maeact.envs.tasks import get_task
 
     policy, recipe, processor = worker.policy(str(ckpt), fast["channels_last"])
     cameras = tuple(recipe.model.cameras) if recipe.model.observation == "images" else ()
-    env = worker.env("transfer_cube", cameras, render, False, None)
+    env = worker.env("transfer_cube", cameras, render, False, DEFAULT_MULTISAMPLE, None)  # as the episodes render
     start_state = get_task("transfer_cube").sample_objects(np.random.default_rng(0))
     td = env.reset(TensorDict({INIT_ENV_STATE_KEY: torch.as_tensor(start_state)}, []))
     sim = env.sim
@@ -186,7 +214,8 @@ def floor_ms(ckpt: Path, render: tuple[int, int], worker, fast: dict[str, bool],
             t0 = time.perf_counter()
             deployed.tap(obs.clone())
             after_render_s += time.perf_counter() - t0
-    return 1e3 * (render_s + physics_s + policy_s) / n, 1e3 * after_render_s / n
+    seconds = {"render": render_s, "physics": physics_s, "policy": policy_s, "policy after render": after_render_s}
+    return {k: 1e3 * v / n for k, v in seconds.items()}
 
 
 def main() -> None:
@@ -224,7 +253,7 @@ def main() -> None:
     if args.render_every_step:
         mode += ", every step rendered"
     print(f"mode: {mode}")
-    parts = ("render", "resize", "policy", "ensemble", "physics", "recording", "other")
+    parts = PARTS
     print(f"| case (1 worker, ms per control step) | {' | '.join(parts)} | total | floor | of floor "
           "| policy after render |")  # fmt: skip
     print("| --- |" + " --- |" * (len(parts) + 4))
@@ -252,28 +281,47 @@ def main() -> None:
 
 
 def lockstep_table(args: argparse.Namespace) -> None:
-    """Batch 1 and lockstep groups of each G on the same checkpoint and episodes; the ratios; the chosen G."""
+    """Batch 1 and lockstep groups of each G on the same checkpoint and episodes; the ratios; the chosen G; and
+    where the time of those same episodes went (inline, timed by part) against the render + physics floor."""
     sizes = sorted(set(args.lockstep))
     episodes = max(args.episodes, *sizes)
     print(f"lockstep vs batch 1: {episodes} full episodes of transfer cube, TE, 1 worker, 1 torch thread")
     print("| case | G | wall s | episodes/min | vs batch 1 |")
     print("| --- | --- | --- | --- | --- |")
     ratios: dict[str, dict[int, float]] = {}
-    for name, recipe, overrides in (LOCKSTEP_CASES[i] for i in args.lockstep_cases):
+    parts: list[str] = []
+    for name, recipe_name, overrides, render in (LOCKSTEP_CASES[i] for i in args.lockstep_cases):
         with tempfile.TemporaryDirectory() as tmp:
-            ckpt, _ = untrained_checkpoint(recipe, args.data_root, Path(tmp), overrides)
+            ckpt, recipe = untrained_checkpoint(recipe_name, args.data_root, Path(tmp), overrides)
             base = None
+            view = {"render_size": render, "shadows": False} if render else {}
             for size in [1, *sizes]:
-                t0 = time.perf_counter()
-                evaluate(ckpt, tasks=["transfer_cube"], episodes=episodes, seeds=1, temporal_ensemble="on",
-                         group=size, out=Path(tmp) / f"g{size}", progress=False)  # fmt: skip
-                rate = 60 * episodes / (time.perf_counter() - t0)
+                timers = StepTimers()
+                with timed_parts(timers):
+                    t0 = time.perf_counter()
+                    report = evaluate(ckpt, tasks=["transfer_cube"], episodes=episodes, seeds=1, group=size,
+                                      temporal_ensemble="on", out=Path(tmp) / f"g{size}", progress=False,
+                                      **view)  # fmt: skip
+                    wall = time.perf_counter() - t0
+                rate = 60 * episodes / wall
                 base = base or rate
                 ratios.setdefault(name, {})[size] = rate / base
-                print(f"| {name} | {size} | {60 * episodes / rate:.1f} | {rate:.2f} | {rate / base:.2f}x |", flush=True)
+                print(f"| {name} | {size} | {wall:.1f} | {rate:.2f} | {rate / base:.2f}x |", flush=True)
+                ms = parts_ms(timers, wall, sum(e["steps"] for e in report["episodes"]))
+                cells = " | ".join(f"{ms.get(p, 0.0):.1f}" for p in PARTS)
+                parts.append(f"| {name} | {size} | {cells} | {ms['total']:.1f} | FLOOR |")
+            alone = floor_ms(ckpt, render or (480, 640), worker(), inference_settings(recipe, "auto", "auto"))
+            floor = alone["render"] + alone["physics"]
+            parts = [p.replace("FLOOR", f"{floor:.1f} | {floor / float(p.split('|')[-3]):.0%}") for p in parts]
     worst = {g: min(case[g] for case in ratios.values()) for g in sizes}
     chosen = max(worst, key=worst.get)
     print(f"\nchosen default G: {chosen} (the best worst case over the cases: {worst[chosen]:.2f}x)")
+    print("\nwhere the time of those episodes went (inline, ms per episode step: a group's render and physics are "
+          "G renders and G physics steps, its policy, resize/normalise and ensemble one call for the G episodes); "
+          "floor: render + physics, each measured alone; of floor: floor / total")  # fmt: skip
+    print(f"| case | G | {' | '.join(PARTS)} | total | floor | of floor |")
+    print("| --- | --- |" + " --- |" * (len(PARTS) + 3))
+    print("\n".join(parts))
 
 
 def episodes_per_minute(
