@@ -8,6 +8,7 @@ status 2 with a single ``error:`` line, never a traceback. The suite prints what
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import random
@@ -64,7 +65,8 @@ def _train_cmd(root: Path, cache: Path, out: Path, *extra: str) -> list[str]:
 
 
 def _kill_when(cmd: list[str], ready, *, env: dict, timeout: float = 120.0) -> None:
-    """Start ``cmd``, SIGKILL it as soon as ``ready()`` holds (it must not finish first)."""
+    """Start ``cmd``, SIGKILL it as soon as ``ready()`` holds (it must not finish first; a failed wait kills it
+    too, so no process outlives the test)."""
     proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     deadline = time.monotonic() + timeout
     try:
@@ -72,9 +74,34 @@ def _kill_when(cmd: list[str], ready, *, env: dict, timeout: float = 120.0) -> N
             assert proc.poll() is None, f"{cmd[3]} finished before the kill point"
             assert time.monotonic() < deadline, "kill point never reached"
             time.sleep(0.02)
-        proc.send_signal(signal.SIGKILL)
     finally:
+        proc.kill()
         proc.wait()
+
+
+@contextlib.contextmanager
+def _sigterm_self_when(ready, timeout: float = 120.0):
+    """SIGTERM this process from a watcher thread once ``ready()`` holds (or ``timeout`` passed) inside the block.
+    The watcher never outlives the block, and a SIGTERM that lands outside the code under test (the training
+    returned or raised first) is caught here, so a failure cannot kill the next test in this xdist worker."""
+    done, stray = threading.Event(), []
+    previous = signal.signal(signal.SIGTERM, lambda signum, frame: stray.append(signum))
+
+    def watch() -> None:
+        deadline = time.monotonic() + timeout
+        while not done.is_set() and not ready() and time.monotonic() < deadline:
+            time.sleep(0.01)
+        if not done.is_set():
+            os.kill(os.getpid(), signal.SIGTERM)  # delivered to the main thread, where a training records it
+
+    watcher = threading.Thread(target=watch, daemon=True)
+    watcher.start()
+    try:
+        yield
+    finally:
+        done.set()
+        watcher.join()
+        signal.signal(signal.SIGTERM, previous)
 
 
 TIMING = ("samples_per_s.csv", "data_wait_share.csv", "wall_s.csv")
@@ -98,10 +125,19 @@ def _logged_step(out: Path) -> int:
     return max(steps, default=0)
 
 
+def _train_here(root: Path, cache: Path, out: Path, *extra: str) -> Path:
+    """What ``_train_cmd`` runs, trained in this process (a reference or a fixture needs no interpreter of its own:
+    the same seed trains the same run in any process, at any thread count)."""
+    from maeact.training import train
+
+    train(load_recipe("mini/mae_act_ukh", [*TRAIN, f"data.root={root}", f"data.cache_dir={cache}", f"out={out}",
+                                           *extra]), progress=False)  # fmt: skip
+    return out
+
+
 def test_training_killed_anywhere_resumes_to_identical_parameters(tiny_dataset_root, tmp_path):
     cache = tmp_path / "cache"
-    whole = tmp_path / "whole"
-    subprocess.run(_train_cmd(tiny_dataset_root, cache, whole), env=_env(), check=True, capture_output=True)
+    whole = _train_here(tiny_dataset_root, cache, tmp_path / "whole")  # the reference; every launch below is the CLI
     split = tmp_path / "split"
     cmd = _train_cmd(tiny_dataset_root, cache, split, "resume=true")  # every launch after the first
     lost: list[int] = []
@@ -193,20 +229,11 @@ def test_a_sigterm_during_a_selection_rollout_stops_at_once_and_the_resume_redoe
         journal = split / "eval" / f"step_{step}" / "episodes.journal.jsonl"
         return sum(map(_is_json, journal.read_text().splitlines()[1:])) if journal.is_file() else 0
 
-    def sigterm_once_one_episode_is_done(step: int) -> None:
-        deadline = time.monotonic() + 120
-        while episodes_done(step) < 1 and time.monotonic() < deadline:
-            time.sleep(0.01)
-        os.kill(os.getpid(), signal.SIGTERM)  # delivered to the main thread, where the run records it
-
     caplog.set_level("INFO", logger="maeact")
     cut_at = {}  # step -> episodes its cut rollout had finished
     for step in (4, 8):  # a middle rollout, then the last step's
-        watcher = threading.Thread(target=sigterm_once_one_episode_is_done, args=(step,), daemon=True)
-        watcher.start()
-        with pytest.raises(TrainingStopped) as stopped:
+        with _sigterm_self_when(lambda step=step: episodes_done(step) >= 1), pytest.raises(TrainingStopped) as stopped:
             train(recipe(split, *(["resume=true"] if split.exists() else [])), progress=False)
-        watcher.join()
         assert stopped.value.step == step and stopped.value.exit_code == 128 + signal.SIGTERM
         assert f"step {step}: selection rollout cut short by a stop signal after" in caplog.text
         assert episodes_done(step) < 4 and not (split / "eval" / f"step_{step}" / "eval.json").exists()
@@ -581,8 +608,7 @@ def bad_inputs(tiny_dataset_root, tmp_path_factory):
     tmp = tmp_path_factory.mktemp("bad")
     root = tiny_dataset_root
     ckpt = tmp / "good" / "last.pt"
-    subprocess.run(_train_cmd(root, tmp / "cache", ckpt.parent, "train.steps=2", "train.ckpt_every=2"),
-                   env=_env(), check=True, capture_output=True)  # fmt: skip
+    _train_here(root, tmp / "cache", ckpt.parent, "train.steps=2", "train.ckpt_every=2")
     (tmp / "truncated.pt").write_bytes(ckpt.read_bytes()[:5000])
     (tmp / "random.pt").write_bytes(np.random.default_rng(1).bytes(5000))
     (tmp / "syntax.yaml").write_text("model: {hidden_dim: 64\n")
@@ -921,13 +947,19 @@ def test_ddp_ranks_agree_on_a_cut_selection_rollout_redo(tiny_dataset_root, tmp_
 
     for launch in (cmd, [*cmd, "resume=true"]):  # the first launch's rollout at step 4 is cut, then the redo
         before = episodes_done()
-        proc = subprocess.Popen(launch, env=_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        deadline = time.monotonic() + 120
-        while episodes_done() <= before:
-            assert proc.poll() is None and time.monotonic() < deadline, "the rollout never started"
-            time.sleep(0.01)
-        proc.send_signal(signal.SIGTERM)  # torchrun forwards it to both ranks
-        stderr = proc.communicate(timeout=90)[1]
+        proc = subprocess.Popen(launch, env=_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                start_new_session=True)  # fmt: skip
+        try:
+            deadline = time.monotonic() + 120
+            while episodes_done() <= before:
+                assert proc.poll() is None and time.monotonic() < deadline, "the rollout never started"
+                time.sleep(0.01)
+            proc.send_signal(signal.SIGTERM)  # torchrun forwards it to both ranks
+            stderr = proc.communicate(timeout=90)[1]
+        finally:  # torchrun and its ranks, should a wait above fail
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
         assert "stopped by SIGTERM at step 4/8" in stderr, stderr[-3000:]
         assert "\nerror: " not in stderr, stderr[-3000:]  # e.g. a rank's "Connection closed by peer"
         last = read_checkpoint(out / "last.pt")
