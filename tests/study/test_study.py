@@ -160,9 +160,13 @@ def _wait(condition, timeout: float, what: str) -> None:
         time.sleep(0.2)
 
 
+SELECTED_ONLY = {"report": {"episodes": 1, "seed_groups": 2, "max_steps": 30, "checkpoints": ["best_success"]}}
+"""The killed study's reported protocol: the selected checkpoint only (one evaluation process a job, not two)."""
+
+
 @pytest.mark.slow
 def test_a_study_killed_half_way_redoes_nothing_and_reports_as_an_uninterrupted_one(tmp_path):
-    study_dir = write_study(tmp_path / "a" / "study")
+    study_dir = write_study(tmp_path / "a" / "study", protocol=SELECTED_ONLY)
     study = load_study(study_dir)
     env = dict(os.environ, OMP_NUM_THREADS="1")
     cmd = [sys.executable, "-m", "maeact.cli", "study", "run", str(study_dir), "--slots", "2"]
@@ -199,7 +203,8 @@ def test_a_study_killed_half_way_redoes_nothing_and_reports_as_an_uninterrupted_
 
     # The killed job trained again from scratch, uninterrupted, through submitit's local executor
     data = {"state": {"root": str(tmp_path / "a" / "data"), "episodes": 2, "cameras": []}}
-    twin_dir = write_study(tmp_path / "b" / "study", runs=str(tmp_path / "b" / "runs"), data=data)
+    twin_dir = write_study(tmp_path / "b" / "study", runs=str(tmp_path / "b" / "runs"), data=data,
+                           protocol=SELECTED_ONLY)  # fmt: skip
     twin = load_study(twin_dir)
     executor = SubmititExecutor(tmp_path / "b" / "submitit", cluster="local", slots=1, study="tiny")
     assert run_study(twin, executor, only=["mae_act"], seeds=[0]) == 0
