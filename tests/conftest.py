@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import shutil
 from pathlib import Path
 
@@ -31,14 +32,52 @@ SIMULATION_MODULES = {"test_reliability", "test_collect", "test_evaluate", "test
 """Modules whose tests step the simulation, spawn processes, build a wheel or draw every study's figures."""
 
 
+LONGEST = (
+    "tests/project/test_gpu_check.py::",
+    "tests/study/test_study.py::test_a_study_killed_half_way",
+    "tests/data/test_collect.py::test_shards_together",
+    "tests/recording/test_rerun.py::test_run_view_real_episode",
+    "tests/data/test_collect.py::test_resume_skips_present",
+    "tests/training/test_reliability.py::test_training_killed_anywhere",
+    "tests/training/test_reliability.py::test_ddp_ranks_agree",
+    "tests/study/test_study.py::test_the_committed_manifests_validate",
+    "tests/project/test_package.py::",
+)
+"""Node id prefixes of the longest tests, longest first (``--durations`` on the 2-core machines)."""
+
+
 def pytest_collection_modifyitems(config, items) -> None:
     """Mark every test that simulates episodes, trains through a subprocess or is slow as ``simulation``:
-    ``make test-fast`` (``-m "not simulation"``) is the inner loop without them, ``make test`` runs everything."""
+    ``make test-fast`` (``-m "not simulation"``) is the inner loop without them, ``make test`` runs everything.
+    Then spread the longest tests over the xdist workers (:func:`longest_first`)."""
     for item in items:
         module = item.module.__name__.rsplit(".", 1)[-1] if item.module is not None else ""
         if (SIMULATION_FIXTURES & set(getattr(item, "fixturenames", ()))
                 or module in SIMULATION_MODULES or item.get_closest_marker("slow")):  # fmt: skip
             item.add_marker(pytest.mark.simulation)
+    items[:] = longest_first(items, int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1")))
+
+
+def longest_first(items: list, workers: int) -> list:
+    """``items`` reordered so that each of ``workers`` starts with its share of the :data:`LONGEST` tests.
+
+    ``--dist worksteal`` first hands worker i the i-th of ``workers`` contiguous slices of the collected order
+    (the later ones steal from the tails of the busy ones), so the j-th longest test goes to the head of slice
+    j mod ``workers``: the long tests start at once, side by side, instead of whenever their folder comes up, and
+    the short ones fill in around them. Every worker computes the same order (xdist requires it)."""
+
+    def rank(item) -> int | None:
+        return next((i for i, prefix in enumerate(LONGEST) if item.nodeid.startswith(prefix)), None)
+
+    longest = sorted((item for item in items if rank(item) is not None), key=rank)
+    rest = iter([item for item in items if rank(item) is None])
+    out, left = [], len(items)
+    for w in range(workers):
+        size = left // (workers - w)  # the scheduler's slice sizes
+        heads = longest[w::workers]
+        out += heads + [item for _, item in zip(range(size - len(heads)), rest, strict=False)]
+        left -= size
+    return out + list(rest)  # every item once: a slice too small for its heads only shifts the next ones
 
 
 def _collect_tiny(root: Path) -> None:
