@@ -47,6 +47,7 @@ def append_segment(
 ) -> None:
     """Make ``path`` its own recording plus ``segment``'s (a complete rrd) with ``blueprint``, atomically."""
     path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
     with _temp(path, segment or b"") as seg, _temp(path) as data, _temp(path) as layout:
         readers = [rr.chunk.RrdReader(p) for p in (path, seg) if p.is_file() and p.stat().st_size]
         sources = [r.stream() for r in readers if r.recordings()]  # (a segment may hold only a blueprint)
