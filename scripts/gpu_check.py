@@ -1,12 +1,13 @@
 """Short GPU check of the paper-scale configs (issues 6, 11), in one call on the first GPU this project gets.
 
-    python scripts/gpu_check.py [--steps 300] [--out results/gpu-check]      # speed table, then the short runs
-    python scripts/gpu_check.py --speed-only                                # the speed table only (~2 min)
-    python scripts/gpu_check.py --device cpu --tiny --data-root <tiny data> --out <folder>   # the test suite's run
+    python -m scripts.gpu_check [--steps 300] [--out results/gpu-check]      # speed table, then the short runs
+    python -m scripts.gpu_check --speed-only                                # the speed table only (~2 min)
+    python -m scripts.gpu_check --device cpu --tiny --data-root <tiny data> --out <folder>   # the test suite's run
 
 1. Speed (issue 11's GPU goals): the reference ACT (`act_separate_transfer_cube`) and MAE-ACT U+K+H
    (`mae_act_ukh`) at paper scale, synthetic batch 8 at 480x640, in fp32, bf16 autocast and bf16 +
-   `torch.compile`: median training step (bench/policy.py's step), peak GPU memory, and inference latency at
+   `torch.compile`: median training step (bench/policy.py's step), the compiled step against the eager bf16
+   one (issue 58: what ``train.compile=auto`` assumes on CUDA), peak GPU memory, and inference latency at
    batch 1 (goal: < 10 ms; the step goal, >= 2.5x LeRobot's default fp32 step, needs LeRobot's figure on the
    same GPU: `bench/peer_lerobot.py` in a scratch venv, where one can be made).
 2. Collects 3 scripted episodes per task at 480x640, trains both rows for `--steps` steps on the GPU (the
@@ -15,17 +16,19 @@
 3. Lockstep evaluation (issue 58): episodes per minute of the first row's `best.pt` at G = 1 and G = 50 (one
    batched policy call per control step for 50 episodes), transfer cube with temporal ensemble.
 
-``--tiny`` runs every step at toy size (a D 32 model, 24x32 images, a few training steps, 20-step episodes, no
-``torch.compile``, which fails in inductor on the CPU) so that the test suite runs the script end to end on the
-CPU (``--device cpu``): a GPU lent for minutes is not lost to a bug in it. ``--data-root`` uses collected episodes
-instead of collecting them (the rows' tasks as ``sim_<task>_scripted``).
+``--tiny`` runs every step at toy size so that the test suite runs the script end to end on the CPU (``--device
+cpu``) in seconds: a GPU lent for minutes is not lost to a bug in it. Toy size: a D 32 model, 24x32 images, one
+timed step per cell, one training step per row, one 5-step episode per task and mode, lockstep at G = 1 and
+G = 4 over 6 episodes (a full group and a padded one), and ``torch.compile`` with dynamo's ``eager`` backend
+(the model's graph capture, where model code breaks, without AOT autograd's and inductor's minutes of tracing
+and code generation on a CPU: 21 s for the first row against 75 s with ``aot_eager``).
+``--data-root`` uses collected episodes instead of collecting them (the rows' tasks as ``sim_<task>_scripted``).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-import sys
 import time
 from pathlib import Path
 
@@ -45,53 +48,62 @@ TINY = ["model.hidden_dim=32", "model.ff_dim=64", "model.enc_layers=1", "model.c
 
 
 def speed_table(
-    device: str, steps: int, out: Path, image_hw=(480, 640), modes=SPEED_MODES, overrides=(), batch_size: int = 8
+    device: str, steps: int, out: Path, image_hw=(480, 640), overrides=(), batch_size: int = 8, tiny: bool = False
 ) -> dict:
-    """Training step, peak memory and batch-1 inference of both paper-scale rows in each precision mode."""
-    sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "bench"))
-    from policy import infer_fn, make_batch, timed, train_step_fn
-
+    """Training step, peak memory and batch-1 inference of both paper-scale rows in each precision mode; the
+    compiled step against the eager one of its precision."""
+    from bench.policy import infer_fn, make_batch, timed, train_step_fn
     from maeact.modules import build_policy
 
     rows = {}
-    print("| row | mode | train step (ms) | peak memory (GiB) | inference, batch 1 (ms) |")
-    print("| --- | --- | --- | --- | --- |")
+    print("| row | mode | train step (ms) | vs eager | peak memory (GiB) | inference, batch 1 (ms) |")
+    print("| --- | --- | --- | --- | --- | --- |")
+    backend = "eager" if tiny else "inductor"
+    warmup, infer_iters = (1, 1) if tiny else (3, 30)
     for name in PAPER_ROWS:
         recipe: RecipeConfig = load_recipe(name, list(overrides))
-        for mode, amp, compiled in modes:
+        eager_ms: dict[bool, float] = {}
+        for mode, amp, compiled in SPEED_MODES:
             torch.manual_seed(0)
             policy = build_policy(recipe.model).to(device).train()
             policy = policy.to(memory_format=torch.channels_last)
             if compiled:
                 for module in policy.modules():
                     if hasattr(module, "module") and isinstance(module.module, torch.nn.Module):
-                        module.module.compile()
+                        module.module.compile(backend=backend)
             cuda = device.startswith("cuda")
             if cuda:
                 torch.cuda.reset_peak_memory_stats()
             batch = make_batch(recipe.model, batch_size, image_hw, True, device, channels_last=True)
-            step = timed(train_step_fn(policy, batch, amp=amp), steps, 3, device)
+            step = timed(train_step_fn(policy, batch, amp=amp), steps, warmup + compiled, device)
             peak = torch.cuda.max_memory_allocated() / 2**30 if cuda else float("nan")
             policy.eval()
             single = make_batch(recipe.model, 1, image_hw, False, device, channels_last=True)
-            infer = timed(infer_fn(policy, single, amp=amp), 30, 3, device)
-            rows[f"{name} {mode}"] = {"train_step_ms": 1e3 * step, "peak_gib": peak, "inference_ms": 1e3 * infer}
-            print(f"| {name} | {mode} | {1e3 * step:.1f} | {peak:.2f} | {1e3 * infer:.2f} |", flush=True)
+            infer = timed(infer_fn(policy, single, amp=amp), infer_iters, warmup + compiled, device)
+            eager_ms.setdefault(amp, 1e3 * step)  # the eager step comes first in SPEED_MODES
+            speedup = eager_ms[amp] / (1e3 * step)
+            rows[f"{name} {mode}"] = {"train_step_ms": 1e3 * step, "vs_eager": speedup, "peak_gib": peak,
+                                      "inference_ms": 1e3 * infer}  # fmt: skip
+            print(f"| {name} | {mode} | {1e3 * step:.1f} | {speedup:.2f}x | {peak:.2f} | {1e3 * infer:.2f} |",
+                  flush=True)  # fmt: skip
     out.mkdir(parents=True, exist_ok=True)
     name = torch.cuda.get_device_name(0) if device.startswith("cuda") else device
-    report = {"device": name, "image_hw": list(image_hw), "rows": rows}
+    report = {"device": name, "image_hw": list(image_hw), "compile_backend": backend, "rows": rows}
     (out / "speed.json").write_text(json.dumps(report, indent=2) + "\n")
     return rows
 
 
-def lockstep_rates(ckpt: Path, out: Path, max_steps: int | None, groups=(1, 50)) -> dict[int, float]:
-    """Episodes per minute of ``ckpt`` on the same 50 transfer-cube episodes (TE) at each group size G."""
+def lockstep_rates(
+    ckpt: Path, out: Path, max_steps: int | None, groups=(1, 50), episodes: int = 50, device: str = "cpu"
+) -> dict[int, float]:
+    """Episodes per minute of ``ckpt`` on the same transfer-cube episodes (TE) at each group size G, the policy
+    on ``device``."""
     rates = {}
     for group in groups:
         t0 = time.perf_counter()
-        evaluate(ckpt, tasks=["transfer_cube"], episodes=50, seeds=1, temporal_ensemble="on", max_steps=max_steps,
-                 group=group, out=out / f"lockstep_g{group}", progress=False)  # fmt: skip
-        rates[group] = 60 * 50 / (time.perf_counter() - t0)
+        evaluate(ckpt, tasks=["transfer_cube"], episodes=episodes, seeds=1, temporal_ensemble="on", device=device,
+                 max_steps=max_steps, group=group, out=out / f"lockstep_g{group}", progress=False)  # fmt: skip
+        rates[group] = 60 * episodes / (time.perf_counter() - t0)
         print(f"lockstep G = {group}: {rates[group]:.1f} episodes/min", flush=True)
     return rates
 
@@ -113,8 +125,8 @@ def main() -> None:
     if not cuda and not args.tiny:
         raise SystemExit("error: --device cpu is for the --tiny check (the paper-scale run needs a GPU)")
     overrides = TINY if args.tiny else []
-    if args.tiny:  # toy shapes; no torch.compile, which fails in inductor on the CPU (issue 58)
-        speed_table(args.device, 2, args.out, (24, 32), SPEED_MODES[:2], overrides, batch_size=2)
+    if args.tiny:  # toy shapes, one timed step a cell, compile's aot_eager backend
+        speed_table(args.device, 1, args.out, (24, 32), overrides, batch_size=2, tiny=True)
     else:
         speed_table(args.device, args.speed_steps, args.out)
     if args.speed_only:
@@ -128,7 +140,7 @@ def main() -> None:
             collect(task, 3, data / f"sim_{task}_scripted", workers=args.workers, shadows=False, image_size=size)
     device = torch.cuda.get_device_name(0) if cuda else args.device
     report = {"gpu": device, "maeact_version": maeact.__version__, "tiny": args.tiny, "rows": {}}
-    steps, max_steps = (2, 20) if args.tiny else (args.steps, None)
+    steps, max_steps = (1, 5) if args.tiny else (args.steps, None)
     for name in rows:
         recipe = load_recipe(name, [f"data.root={data}", f"out={args.out / name}", f"train.steps={steps}",
                                     f"train.device={args.device}", "train.val_every=100", "train.ckpt_every=100",
@@ -141,8 +153,8 @@ def main() -> None:
         wall = time.perf_counter() - t0
         samples = (run / "metrics" / "scalars" / "train" / "samples_per_s.csv").read_text().split()
         rates = sorted(float(line.split(",")[1]) for line in samples)
-        ev = evaluate(run / "best.pt", episodes=2, seeds=1, workers=args.workers, max_steps=max_steps,
-                      out=run / "eval", progress=False)  # fmt: skip
+        ev = evaluate(run / "best.pt", episodes=1 if args.tiny else 2, seeds=1, workers=args.workers,
+                      max_steps=max_steps, out=run / "eval", progress=False)  # fmt: skip
         report["rows"][name] = {
             "steps": steps,
             "train_wall_s": wall,
@@ -152,7 +164,8 @@ def main() -> None:
         }
         print(name, json.dumps({k: v for k, v in report["rows"][name].items() if k != "eval_summary"}))
     first = args.out / rows[0] / "best.pt"
-    report["lockstep_episodes_per_min"] = lockstep_rates(first, args.out, max_steps)
+    groups, episodes = ((1, 4), 6) if args.tiny else ((1, 50), 50)
+    report["lockstep_episodes_per_min"] = lockstep_rates(first, args.out, max_steps, groups, episodes, args.device)
     (args.out / "gpu_check.json").write_text(json.dumps(report, indent=2) + "\n")
 
 

@@ -34,6 +34,7 @@ def evaluate(
     protocol: EvalProtocol | None = None,
     *,
     workers: int = 1,
+    device: str = "cpu",
     out: str | Path | None = None,
     record: int = 0,
     shard: tuple[int, int] | None = None,
@@ -50,6 +51,8 @@ def evaluate(
     Three steps: plan the episode groups (`maeact.evaluation.plan`), run them (:func:`run_groups`: inline or in
     ``workers`` processes, the same episodes for any number), build and write the report (:func:`write_report`).
 
+    ``device``: where the policy runs (the physics stays on the host; the report's episodes are those of the
+    device, as they are of G: floating-point sums differ between devices).
     ``resume``: groups an interrupted run of the same evaluation (checkpoint and protocol) journalled in ``out``
     are reused, not rerun (`maeact.evaluation.journal`; the report is the same either way); false starts afresh.
     ``record``: the first K episodes of each task's first mode and seed group are recorded (and always rerun).
@@ -77,7 +80,8 @@ def evaluate(
     sha = checkpoint_hash(ckpt)
     with exclusive_folder(out):  # one evaluation writes into it at a time (its journal)
         journal = EpisodeJournal(out, sha, protocol.digest(), protocol.group)
-        results, kept = run_groups(groups, journal, resume=resume, workers=workers, progress=progress, stop=stop)
+        results, kept = run_groups(groups, journal, resume=resume, workers=workers, progress=progress, stop=stop,
+                                   device=device)  # fmt: skip
         recorded = [r for r in results if r.frames is not None]
         if on_recorded is not None:  # the recording is the caller's
             results = [dataclasses.replace(r, frames=None) for r in results]
@@ -117,6 +121,7 @@ def run_groups(
     workers: int,
     progress: bool,
     stop: Callable[[], bool] | None,
+    device: str = "cpu",
 ) -> tuple[list[EpisodeResult], int]:
     """Every real episode's result, in plan order, and how many were reused from the journal: a group is reused
     when all its episodes are journalled (and none is recorded), else it runs (and is journalled)."""
@@ -128,7 +133,7 @@ def run_groups(
     journal.open(kept, total=sum(len(g.jobs) for g in groups))
     try:
         todo = [g for g, r in zip(groups, reused, strict=True) if not r]
-        fresh = iter(_run(todo, workers, progress, journal=journal, resumed=len(kept), stop=stop))
+        fresh = iter(_run(todo, workers, progress, journal=journal, resumed=len(kept), stop=stop, device=device))
         results = [r for ks, again in zip(keys, reused, strict=True) for r in ([kept[k] for k in ks] if again
                                                                               else next(fresh))]  # fmt: skip
     finally:
@@ -182,6 +187,7 @@ def _run(
     journal: EpisodeJournal | None = None,
     resumed: int = 0,
     stop: Callable[[], bool] | None = None,
+    device: str = "cpu",
 ) -> list[list[EpisodeResult]]:
     """Run ``groups`` (each group's results, in order), journalling each finished group; ``resumed`` episodes of
     the same evaluation were done before (the progress bar counts them). Raises :class:`EvaluationStopped` once
@@ -207,12 +213,12 @@ def _run(
         if not groups:
             return out
         if workers > 1:
-            with spawn_pool(min(workers, len(groups)), initializer=worker_init) as pool:  # left early: terminated
+            with spawn_pool(min(workers, len(groups)), worker_init, (device,)) as pool:  # left early: terminated
                 for group, results in zip(groups, imap_polling(pool, play_group, groups, check_stop), strict=True):
                     finished(group, results)
             return out
         threads = torch.get_num_threads()
-        worker_init()  # as in a worker: one thread
+        worker_init(device)  # as in a worker: one thread
         try:
             for group in groups:
                 check_stop()

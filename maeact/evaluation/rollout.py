@@ -112,7 +112,9 @@ class EpisodeResult:
 class RolloutWorker:
     """What one process keeps between episodes: the latest checkpoint's policy and one env per setting."""
 
-    def __init__(self) -> None:
+    def __init__(self, device: str = "cpu") -> None:
+        self.device = device
+        """Where the policy runs (the physics and its observations stay on the host)."""
         self._policy_key: str | None = None
         self._policy: tuple | None = None
         self._envs: dict[tuple, object] = {}
@@ -125,7 +127,7 @@ class RolloutWorker:
             from maeact.checkpoint import load_policy
             from maeact.modules.embeddings import freeze_for_inference
 
-            policy, recipe, processor = load_policy(ckpt, "cpu")
+            policy, recipe, processor = load_policy(ckpt, self.device)
             if channels_last:
                 policy = policy.to(memory_format=torch.channels_last)
             freeze_for_inference(policy)  # its weights never change: the query bank is computed once
@@ -256,18 +258,23 @@ class EpisodeTrace:
 
 _WORKER: RolloutWorker | None = None
 """This process's worker (a pool process runs many episodes; the inline path shares it too)."""
+_DEVICE = "cpu"
+"""The device of this process's worker's policy (:func:`worker_init`)."""
 
 
-def worker_init() -> None:
-    """Pool initializer: one torch thread (a batch-1 policy gains nothing from more, and spin-waits)."""
+def worker_init(device: str = "cpu") -> None:
+    """Pool initializer: one torch thread (a batch-1 policy gains nothing from more, and spin-waits), the
+    policy on ``device``."""
+    global _DEVICE
     torch.set_num_threads(1)
+    _DEVICE = device
 
 
 def worker() -> RolloutWorker:
-    """This process's worker, made on first use."""
+    """This process's worker, made on first use (again when :func:`worker_init` named another device)."""
     global _WORKER
-    if _WORKER is None:
-        _WORKER = RolloutWorker()
+    if _WORKER is None or _WORKER.device != _DEVICE:
+        _WORKER = RolloutWorker(_DEVICE)
     return _WORKER
 
 

@@ -92,9 +92,8 @@ def test_no_module_of_the_package_is_over_400_lines():
 
 
 PATH_EDITS = {"insert", "append", "extend", "remove", "pop", "clear"}
-PENDING = {"scripts/gpu_check.py"}
-"""Files that may still edit it until another issue's change lands (58's scripts/gpu_check.py, whose working copy
-imports bench.policy instead: empty this once that is committed); no other file may."""
+PENDING: set[str] = set()
+"""Files that may still edit it until another issue's change lands; no other file may."""
 
 
 def _edits_sys_path(tree: ast.AST) -> bool:
