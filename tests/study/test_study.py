@@ -162,27 +162,22 @@ def _wait(condition, timeout: float, what: str) -> None:
 
 SELECTED_ONLY = {"report": {"episodes": 1, "seed_groups": 2, "max_steps": 30, "checkpoints": ["best_success"]}}
 """The killed study's reported protocol: the selected checkpoint only (one evaluation process a job, not two)."""
-KILLED_ROWS = {
-    "act_cube": {"recipe": "mini/act_separate_transfer_cube", "overrides": TINY, "checkpoints": ["last"], "seeds": [0]},
-    "mae_act": {"recipe": "mini/mae_act_ukh", "overrides": [*TINY, "train.eval_every=3"]},
-}
-"""The killed study's rows: act_cube/seed0, mae_act/seed0, mae_act/seed1 (three jobs on two slots)."""
 
 
 @pytest.mark.slow
 def test_a_study_killed_half_way_redoes_nothing_and_reports_as_an_uninterrupted_one(tmp_path):
-    study_dir = write_study(tmp_path / "a" / "study", protocol=SELECTED_ONLY, rows=KILLED_ROWS)
+    study_dir = write_study(tmp_path / "a" / "study", protocol=SELECTED_ONLY)
     study = load_study(study_dir)
     env = dict(os.environ, OMP_NUM_THREADS="1")
     cmd = [sys.executable, "-m", "maeact.cli", "study", "run", str(study_dir), "--slots", "2"]
     runner = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
-    killed = study.jobs[2]  # mae_act/seed1: it starts once a slot is free, i.e. once another job is done
+    first, killed = study.jobs[0], study.jobs[2]  # act_cube/seed0, then mae_act/seed0 (the third job)
     checkpoint = Path(killed.run_dir) / "last.pt"
-    _wait(lambda: checkpoint.is_file() or runner.poll() is not None, 600, "mae_act/seed1 to train")
+    _wait(lambda: checkpoint.is_file() or runner.poll() is not None, 600, "mae_act/seed0 to train")
     assert runner.poll() is None, runner.stdout.read().decode()[-3000:]
     done_before = {j.key: (Path(j.result_dir) / TIMING_NAME).stat().st_mtime_ns for j in study.jobs
                    if (Path(j.result_dir) / TIMING_NAME).is_file()}  # fmt: skip
-    assert done_before and killed.key not in done_before
+    assert first.key in done_before and killed.key not in done_before
     runner.send_signal(signal.SIGKILL)
     runner.wait()
     _wait(lambda: runner_info(study) is None, 120, "the killed runner's jobs to stop")  # they wrote last.pt
@@ -190,29 +185,29 @@ def test_a_study_killed_half_way_redoes_nothing_and_reports_as_an_uninterrupted_
 
     # rerun, and stop it with `maeact study stop` while it trains: every stage writes its progress and ends
     runner = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
-    log = Path(study.runs_root) / ".study" / "logs" / "mae_act_seed1.train.log"
+    log = Path(study.runs_root) / ".study" / "logs" / "mae_act_seed0.train.log"
     _wait(lambda: log.read_text().count("$ ") == 2 or runner.poll() is not None, 300, "the second launch")
     time.sleep(3)
     assert cli(["study", "stop", str(study_dir)]) == 0
     assert runner.wait(timeout=300) == 130  # KeyboardInterrupt's status: stopped, not failed
     _wait(lambda: runner_info(study) is None, 120, "the stopped jobs to end")
-    assert "stopped" in study_status(study) or "3 of 3 jobs done" in study_status(study)
+    assert "stopped" in study_status(study) or "4 of 4 jobs done" in study_status(study)
 
     assert cli(["study", "run", str(study_dir), "--slots", "2"]) == 0
     for key, mtime in done_before.items():  # finished jobs were not redone
         assert (study_dir / key / TIMING_NAME).stat().st_mtime_ns == mtime
-    train_log = log.read_text()
+    train_log = (Path(study.runs_root) / ".study" / "logs" / "mae_act_seed0.train.log").read_text()
     assert train_log.count("$ ") >= 2 and "resume=true" in train_log  # the killed training resumed from last.pt
-    assert "3 of 3 jobs done" in study_status(study)
+    assert "4 of 4 jobs done" in study_status(study)
     assert cli(["study", "run", str(study_dir)]) == 0  # a rerun of a finished study does nothing
 
     # The killed job trained again from scratch, uninterrupted, through submitit's local executor
     data = {"state": {"root": str(tmp_path / "a" / "data"), "episodes": 2, "cameras": []}}
     twin_dir = write_study(tmp_path / "b" / "study", runs=str(tmp_path / "b" / "runs"), data=data,
-                           protocol=SELECTED_ONLY, rows=KILLED_ROWS)  # fmt: skip
+                           protocol=SELECTED_ONLY)  # fmt: skip
     twin = load_study(twin_dir)
     executor = SubmititExecutor(tmp_path / "b" / "submitit", cluster="local", slots=1, study="tiny")
-    assert run_study(twin, executor, only=["mae_act"], seeds=[killed.seed]) == 0
+    assert run_study(twin, executor, only=["mae_act"], seeds=[0]) == 0
     ours, theirs = _digests(study_dir), _digests(twin_dir)
     assert theirs and all(ours[k] == v for k, v in theirs.items())  # same episodes, bit for bit
 
