@@ -1,12 +1,12 @@
 """A screenshot of a recording in the Rerun web viewer, taken by headless Chromium (the picture in docs/watching.md).
 
-    python -m viz.rerun_screenshot runs/<run>/rollouts.rrd docs/watching.png [--size 1600x1000] [--wait 60]
-        [--timeline step --time 60]
+    python -m viz.rerun_screenshot runs/<run>/rollouts.rrd docs/watching.png [--size 1600x1000] [--wait 200]
 
 Serves rerun's own web viewer (``rerun --serve-web``) and the file over HTTP, opens the viewer on the file in
 ``chromium --headless`` (WebGL through SwiftShader: no GPU needed) and saves what the page shows after ``--wait``
-seconds, through the DevTools protocol. ``--timeline`` / ``--time`` put the viewer's time cursor there (a URL
-fragment the web viewer reads). Needs ``chromium`` (``apt-get install chromium``).
+seconds, through the DevTools protocol: long enough for the viewer to load the file and play its time cursor to
+the end (docs/watching.png waited 200 s on this loaded 2-core machine; 45 s showed the welcome page, 110 s the
+cursor half-way). Needs ``chromium`` (``apt-get install chromium``).
 """
 
 from __future__ import annotations
@@ -94,9 +94,7 @@ def main() -> None:
     parser.add_argument("recording", type=Path)
     parser.add_argument("out", type=Path)
     parser.add_argument("--size", default="1600x1000", help="WxH of the page")
-    parser.add_argument("--wait", type=float, default=60.0, help="seconds to let the viewer load and draw")
-    parser.add_argument("--timeline", default=None, help="timeline to show (default: the recording's)")
-    parser.add_argument("--time", default=None, help="time cursor on that timeline")
+    parser.add_argument("--wait", type=float, default=200.0, help="seconds to let the viewer load and draw")
     args = parser.parse_args()
     chromium = shutil.which("chromium") or shutil.which("chromium-browser") or shutil.which("google-chrome")
     if chromium is None:
@@ -117,8 +115,6 @@ def main() -> None:
         _wait_http(f"http://127.0.0.1:{devtools}/json/version", 60)
         source = urllib.request.quote(f"http://127.0.0.1:{files}/{args.recording.name}", safe="")
         url = f"http://127.0.0.1:{web}/?url={source}&renderer=webgl"
-        if args.timeline:
-            url += f"#when={args.timeline}@{args.time}" if args.time is not None else ""
         png = asyncio.run(_capture(devtools, url, args.wait, (width, height)))
         args.out.parent.mkdir(parents=True, exist_ok=True)
         args.out.write_bytes(png)
