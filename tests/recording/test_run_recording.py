@@ -173,6 +173,7 @@ def test_serve_streams_while_training_and_a_taken_port_is_one_line(tiny_dataset_
             train(_recipe(tiny_dataset_root, tmp_path / "cache", tmp_path / "other", *serve), progress=False)
 
 
+@pytest.mark.slow  # spawns the CLI: not in make test-fast
 def test_bad_watching_settings_are_one_line_errors(tmp_path):
     bad = {"train.rerun=live": "train.rerun must be one of off|file|serve, got 'live'",
            "train.rerun_port=70000": "train.rerun_port must be a port number 1-65535"}  # fmt: skip
@@ -194,6 +195,7 @@ def test_bad_watching_settings_are_one_line_errors(tmp_path):
     assert done.returncode == 2 and done.stderr.startswith("error: run folder") and "\n" not in done.stderr.strip()
 
 
+@pytest.mark.slow  # spawns the CLI: not in make test-fast
 def test_view_opens_a_run_folders_recording(tmp_path):
     run = tmp_path / "run"
     run.mkdir()
