@@ -122,12 +122,13 @@ class TrainConfig:
     ``rerun_port``); ``off``."""
     rerun_port: int = 9876
     """The gRPC port of ``rerun=serve`` (a viewer connects to rerun+http://<host>:<port>/proxy)."""
-    compile: bool = False
-    """torch.compile the policy."""
+    compile: bool | str = "auto"
+    """torch.compile each network of the policy: true, false or ``auto`` (on CUDA only: on a CPU it does not pay,
+    see `maeact.precision.resolve_compile`). The run's config.yaml records what ``auto`` resolved to."""
     amp: bool | str = "auto"
-    """bf16 autocast: true, false or ``auto`` (on for image policies where bf16 is native: CUDA with bf16, CPUs
-    with AMX-BF16 / AVX512-BF16; state-only policies stay fp32; see `maeact.precision`). The run's
-    config.yaml records what ``auto`` resolved to."""
+    """bf16 autocast: true, false or ``auto`` (on for image policies and multi-task state-only ones where bf16 is
+    native: CUDA with bf16, CPUs with AMX-BF16 / AVX512-BF16; one-task state-only policies stay fp32; see
+    `maeact.precision`). The run's config.yaml records what ``auto`` resolved to."""
     channels_last: bool | str = "auto"
     """channels_last memory format for the image backbone: true, false or ``auto`` (on for image policies)."""
     num_threads: int | None = None
@@ -364,7 +365,7 @@ def _validate_train(cfg: TrainConfig) -> None:
         raise RecipeError(f"train.lr_min_ratio must be in [0, 1], got {cfg.lr_min_ratio}")
     if cfg.ema is not None and not 0.0 < cfg.ema < 1.0:
         raise RecipeError(f"train.ema must be a decay in (0, 1) such as 0.999 (or null: off), got {cfg.ema}")
-    for name in ("amp", "channels_last"):
+    for name in ("amp", "channels_last", "compile"):
         if getattr(cfg, name) not in (True, False, "auto"):
             raise RecipeError(f"train.{name} must be true, false or auto, got {getattr(cfg, name)!r}")
     if cfg.rerun == "False":  # YAML 1.1 reads an unquoted off as false (and on as true: refused below)

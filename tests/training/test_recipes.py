@@ -61,7 +61,7 @@ def test_reference_rows_are_the_paper_configuration(row):
     assert (m.hidden_dim, m.ff_dim, m.nheads, m.enc_layers, m.cvae_layers, m.chunk_size) == (512, 3200, 8, 4, 4, 100)
     assert (m.latent_dim, m.dropout, r.loss.kl_weight) == (32, 0.1, 10.0)
     assert (t.steps, t.epochs, t.batch_size, t.lr, t.lr_backbone, t.weight_decay) == (None, 2000, 8, 1e-5, 1e-5, 1e-4)
-    assert not t.compile and t.amp == t.channels_last == "auto"  # bf16 + channels-last where the hardware has it
+    assert t.compile == t.amp == t.channels_last == "auto"  # maeact.precision: what the hardware and policy gain
 
 
 @pytest.mark.parametrize("name", MINI)

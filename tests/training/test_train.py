@@ -226,8 +226,8 @@ def test_image_policy_with_amp_and_channels_last(tiny_dataset_root, cache_dir, t
 
 def test_auto_precision_is_recorded_and_resumes(tiny_dataset_root, cache_dir, tmp_path):
     """``auto`` resolves before config.yaml is written (bf16 + channels-last for an image policy where bf16 is
-    native, fp32 and contiguous where it is not and for a state-only one), and a resume with ``auto`` again is
-    the same optimisation setting."""
+    native, fp32 and contiguous where it is not; bf16 for a two-task state-only one where it is native; no
+    compile on a CPU), and a resume with ``auto`` again is the same optimisation setting."""
     image = ["data.tasks=[transfer_cube]", "model.observation=images", "model.queries=positional",
              "model.heads=shared", "loss.latent=false", "train.steps=2", "train.ckpt_every=1"]  # fmt: skip
     out = train(tiny(tiny_dataset_root, cache_dir, tmp_path / "img", *image), progress=False)
@@ -239,7 +239,35 @@ def test_auto_precision_is_recorded_and_resumes(tiny_dataset_root, cache_dir, tm
     assert read_checkpoint(out / "last.pt")["step"] == 3
     state = train(tiny(tiny_dataset_root, cache_dir, tmp_path / "state", "train.steps=1"), progress=False)
     recorded = load_recipe(state / "config.yaml").train
-    assert (recorded.amp, recorded.channels_last) == (False, False)
+    assert (recorded.amp, recorded.channels_last, recorded.compile) == (cpu_has_native_bf16(), False, False)
+
+
+@pytest.mark.parametrize("native", [True, False])
+def test_auto_chooses_bf16_for_images_and_multi_task_state_and_compile_on_cuda(native, monkeypatch):
+    """``auto``: bf16 for image policies and for state-only policies of 2+ tasks where bf16 is native (1.60x a
+    step, learns the same), fp32 for a one-task state-only policy (no gain) and where bf16 is emulated;
+    torch.compile on CUDA only; an explicit setting wins, so a study job's pinned precision does."""
+    import maeact.precision as precision
+    from maeact.study.manifest import load_study
+
+    monkeypatch.setattr(precision, "cpu_has_native_bf16", lambda: native)
+    cpu = torch.device("cpu")
+
+    def resolved(recipe: str, *overrides: str, device: torch.device = cpu) -> tuple:
+        cfg = precision.resolve_training_precision(load_recipe(recipe, list(overrides)), device).train
+        return cfg.amp, cfg.channels_last, cfg.compile
+
+    assert resolved("mini/mae_act_ukh") == resolved("mini/act_unified") == (native, False, False)
+    assert resolved("mini/act_separate_transfer_cube") == (False, False, False)
+    assert resolved("mini/act_separate_transfer_cube_images") == (native, native, False)
+    assert resolved("mini/mae_act_ukh", "train.amp=false", "train.compile=true") == (False, False, True)
+    assert resolved("mini/act_separate_transfer_cube", "train.amp=true", "train.compile=false") == (True, False, False)
+    assert precision.resolve_compile("auto", torch.device("cuda")) and not precision.resolve_compile("auto", cpu)
+    study = load_study(ROOT / "studies" / "six-tasks-long")
+    job = next(j for j in study.jobs if len(j.tasks) > 1)  # a multi-task state-only row, pinned to fp32
+    assert job.precision == "fp32" and resolved(job.recipe, *job.overrides)[0] is False
+    with pytest.raises(RecipeError, match=r"train\.compile must be true, false or auto, got 'fast'"):
+        load_recipe("mini/act_separate_transfer_cube", ["train.compile=fast"])
 
 
 def test_native_bf16_is_read_from_the_cpu_flags(tmp_path):
@@ -251,6 +279,7 @@ def test_native_bf16_is_read_from_the_cpu_flags(tmp_path):
     cpu = torch.device("cpu")
     assert resolve_amp(True, "state", cpu) and not resolve_amp(False, "images", cpu)
     assert resolve_amp("auto", "images", cpu) == cpu_has_native_bf16() and not resolve_amp("auto", "state", cpu)
+    assert resolve_amp("auto", "state", cpu, tasks=2) == cpu_has_native_bf16()
 
 
 def test_training_channels_last_follows_the_device_and_bf16():
