@@ -92,8 +92,6 @@ def test_no_module_of_the_package_is_over_400_lines():
 
 
 PATH_EDITS = {"insert", "append", "extend", "remove", "pop", "clear"}
-PENDING: set[str] = set()
-"""Files that may still edit it until another issue's change lands; no other file may."""
 
 
 def _edits_sys_path(tree: ast.AST) -> bool:
@@ -120,7 +118,7 @@ def test_no_tracked_python_file_edits_sys_path():
     paths = tracked.stdout.split()
     assert len(paths) > 150
     editing = {p for p in paths if _edits_sys_path(ast.parse((ROOT / p).read_text()))}
-    assert editing <= PENDING, sorted(editing - PENDING)
+    assert not editing, sorted(editing)
     assert _edits_sys_path(ast.parse("import sys\nsys.path.insert(0, 'bench')"))
     assert _edits_sys_path(ast.parse("import sys\nsys.path[:0] = ['bench']"))
     assert not _edits_sys_path(ast.parse("import sys\nprint(sys.path)"))
