@@ -2,7 +2,7 @@
 # studies/six-tasks/mae_act_u_six/seed0 is one uninterrupted run, 1 thread, reported evaluation at batch 1) trained
 # again with lockstep selection rollouts (G 8) and reported at G 8, the same recipe, seed, precision and threads.
 # The reported evaluation is then replayed at G 1 on the same checkpoint, on this machine, for a same-machine pair.
-# Not measured yet: started once beside three engineers' work, it ran ~250 steps in 25 min and was stopped and
+# Not measured yet: started once beside three engineers' work, it reached step 950 in 50 min and was stopped and
 # discarded (wall times under such load say nothing); run it on a quiet machine, training + eval ~1 h + G 1 replay:
 #   maeact study run studies/lockstep-timing --slots 1
 #   maeact eval --ckpt runs/lockstep-timing/mae_act_u_six/seed0/best_success.pt --episodes 50 --seeds 2 \
