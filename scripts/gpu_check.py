@@ -7,7 +7,8 @@
 1. Speed (issue 11's GPU goals): the reference ACT (`act_separate_transfer_cube`) and MAE-ACT U+K+H
    (`mae_act_ukh`) at paper scale, synthetic batch 8 at 480x640, in fp32, bf16 autocast and bf16 +
    `torch.compile`: median training step (bench/policy.py's step), the compiled step against the eager bf16
-   one (issue 58: what ``train.compile=auto`` assumes on CUDA), peak GPU memory, and inference latency at
+   one (issue 58: ``train.compile=auto`` stays off on CUDA until this measures >= 1.2x), peak GPU memory, and
+   inference latency at
    batch 1 (goal: < 10 ms; the step goal, >= 2.5x LeRobot's default fp32 step, needs LeRobot's figure on the
    same GPU: `bench/peer_lerobot.py` in a scratch venv, where one can be made).
 2. Collects 3 scripted episodes per task at 480x640, trains both rows for `--steps` steps on the GPU (the

@@ -243,10 +243,11 @@ def test_auto_precision_is_recorded_and_resumes(tiny_dataset_root, cache_dir, tm
 
 
 @pytest.mark.parametrize("native", [True, False])
-def test_auto_chooses_bf16_for_images_and_multi_task_state_and_compile_on_cuda(native, monkeypatch):
+def test_auto_chooses_bf16_for_images_and_multi_task_state_and_no_compile(native, monkeypatch):
     """``auto``: bf16 for image policies and for state-only policies of 2+ tasks where bf16 is native (1.60x a
     step, learns the same), fp32 for a one-task state-only policy (no gain) and where bf16 is emulated;
-    torch.compile on CUDA only; an explicit setting wins, so a study job's pinned precision does."""
+    no torch.compile (not measured to pay anywhere yet); an explicit setting wins, so a study job's pinned
+    precision does."""
     import maeact.precision as precision
     from maeact.study.manifest import load_study
 
@@ -262,7 +263,7 @@ def test_auto_chooses_bf16_for_images_and_multi_task_state_and_compile_on_cuda(n
     assert resolved("mini/act_separate_transfer_cube_images") == (native, native, False)
     assert resolved("mini/mae_act_ukh", "train.amp=false", "train.compile=true") == (False, False, True)
     assert resolved("mini/act_separate_transfer_cube", "train.amp=true", "train.compile=false") == (True, False, False)
-    assert precision.resolve_compile("auto", torch.device("cuda")) and not precision.resolve_compile("auto", cpu)
+    assert not precision.resolve_compile("auto", torch.device("cuda")) and not precision.resolve_compile("auto", cpu)
     study = load_study(ROOT / "studies" / "six-tasks-long")
     job = next(j for j in study.jobs if len(j.tasks) > 1)  # a multi-task state-only row, pinned to fp32
     assert job.precision == "fp32" and resolved(job.recipe, *job.overrides)[0] is False
