@@ -115,6 +115,9 @@ class TrainConfig:
     """Selection episodes per task at each rollout evaluation."""
     eval_max_steps: int | None = None
     """Episode length of those rollouts (null: the task's 400 steps)."""
+    eval_group: int | None = None
+    """Episodes those rollouts play in lockstep through one policy call (null: ``maeact eval``'s default G, 8;
+    1 plays each alone at batch 1, as runs did before lockstep groups)."""
     rerun: str = "file"
     """Watching a run with selection rollouts (docs/watching.md): ``file`` records each rollout's first episode per
     task, the selection success and the losses into ``<run>/rollouts.rrd`` on a ``train_step`` timeline
@@ -353,6 +356,8 @@ def _validate_train(cfg: TrainConfig) -> None:
         raise RecipeError(f"train.seed must be >= 0, got {cfg.seed}")
     if cfg.num_threads is not None and cfg.num_threads < 1:
         raise RecipeError(f"train.num_threads must be >= 1 (or null: torch's default), got {cfg.num_threads}")
+    if cfg.eval_group is not None and cfg.eval_group < 1:
+        raise RecipeError(f"train.eval_group must be >= 1 (or null: the default lockstep group), got {cfg.eval_group}")
     for name in ("lr", "lr_backbone", "weight_decay"):  # torch refuses a negative one only once training starts
         value = getattr(cfg, name)
         if not (math.isfinite(value) and value >= 0):

@@ -21,7 +21,7 @@ import subprocess
 import sys
 import time
 from collections.abc import Callable
-from dataclasses import asdict
+from dataclasses import asdict, replace
 from pathlib import Path
 
 from omegaconf import OmegaConf
@@ -205,6 +205,7 @@ def write_timing(job: Job, protocol: ReportSpec, dest: Path, command: str, selec
 
 def run_stage(job: Job, stage: str, protocol: ReportSpec, logs: Path, spawn: Spawn = spawn_process,
               command: str = "maeact study run") -> None:  # fmt: skip
+    protocol = replace(protocol, group=job.group) if job.group is not None else protocol
     if stage == "train":
         train_stage(job, logs, spawn)
     elif stage == "evaluate":

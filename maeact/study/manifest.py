@@ -65,6 +65,9 @@ class RowSpec:
     """fp32 | bf16 | auto (null: the study's)."""
     checkpoints: list[str] | None = None
     """Reported checkpoints of this row (null: the protocol's)."""
+    group: int | None = None
+    """Lockstep group of this row's reported evaluation (null: the protocol's); a row that differs only in G is
+    how a study measures what G costs or saves (studies/lockstep-timing)."""
     label: str = ""
 
 
@@ -150,6 +153,8 @@ class Job:
     checkpoints: tuple[str, ...]
     tasks: tuple[str, ...] = ()
     """The recipe's tasks (empty when the manifest was read without loading its recipes)."""
+    group: int | None = None
+    """The row's own lockstep group for its reported evaluation (null: the protocol's)."""
 
     @property
     def key(self) -> str:
@@ -278,7 +283,8 @@ def _row_jobs(study: Path, cfg: ManifestConfig, name: str, row: RowSpec, runs_ro
         for seed in row.part_seeds.get(unit) or (row.seeds if row.seeds is not None else cfg.seeds):
             folder = f"{unit}/seed{seed}"
             jobs.append(Job(name, unit, int(seed), str(path), recipe_name, overrides, str(runs_root / folder),
-                            str(study / folder), dataset, cfg.jobs.threads, precision, checkpoints, tasks))  # fmt: skip
+                            str(study / folder), dataset, cfg.jobs.threads, precision, checkpoints, tasks,
+                            row.group))  # fmt: skip
     return jobs
 
 
@@ -297,6 +303,9 @@ def load_study(folder_or_file: str | Path, check_recipes: bool = True) -> Study:
     for key, low in (("episodes", 1), ("seed_groups", 1), ("workers", 1), ("group", 1)):
         if getattr(report, key) < low:
             raise ManifestError(f"protocol.report.{key} must be >= {low}, got {getattr(report, key)}")
+    for name, row in (cfg.rows or {}).items():
+        if row.group is not None and row.group < 1:
+            raise ManifestError(f"rows.{name}.group must be >= 1 (or null: the protocol's), got {row.group}")
     if not cfg.rows:
         raise ManifestError(f"{path} declares no rows")
     if not cfg.data:

@@ -271,6 +271,7 @@ def _assemble(recipe: RecipeConfig, dist: DistContext, progress: bool) -> Traini
             out,
             episodes=cfg.eval_episodes,
             max_steps=cfg.eval_max_steps,
+            group=cfg.eval_group,
             loggers=loggers,
             workers=cfg.num_threads or 1,  # the cores the run trains on, one rollout worker each
             task_names=dataset.tasks,

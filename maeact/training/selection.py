@@ -58,6 +58,7 @@ class EvaluateRollouts(_Hook):
         *,
         episodes: int,
         max_steps: int | None,
+        group: int | None = None,
         loggers: Sequence[Logger],
         workers: int = 1,
         task_names: Sequence[str] = (),
@@ -76,9 +77,11 @@ class EvaluateRollouts(_Hook):
         import maeact.evaluation.driver  # noqa: F401
         from maeact.evaluation import SELECTION_SEED_BASE, EvalProtocol
 
+        lockstep = {} if group is None else {"group": group}
         self.protocol = EvalProtocol(episodes=episodes, seeds=1, seed_base=SELECTION_SEED_BASE,
-                                     temporal_ensemble="on", max_steps=max_steps)  # fmt: skip
-        """The selection protocol: the reported one's lockstep groups (G), on the selection seeds, with TE."""
+                                     temporal_ensemble="on", max_steps=max_steps, **lockstep)  # fmt: skip
+        """The selection protocol: lockstep groups of G (the reported protocol's default unless the run's
+        ``train.eval_group`` says), on the selection seeds, with TE."""
 
     def __call__(self) -> None:
         if self.every > 0 and self.state.due(self.every):

@@ -77,6 +77,10 @@ def test_a_manifest_names_its_jobs_and_folders(tmp_path):
     assert [j.unit for j in study.jobs] == ["act_separate_transfer_cube"] * 2 + ["act_separate_insertion"] * 2
     layout = study.layout()["separate"]
     assert layout.merged and layout.units == ("act_separate_transfer_cube", "act_separate_insertion")
+    g1 = {"mae_act": {"recipe": "mini/mae_act_ukh", "overrides": TINY}, "mae_act_g1": {"recipe": "mini/mae_act_ukh",
+          "overrides": [*TINY, "train.eval_group=1"], "group": 1}}  # fmt: skip
+    study = load_study(write_study(tmp_path / "g1", rows=g1, comparisons=[]))
+    assert [(j.unit, j.group) for j in study.jobs[::2]] == [("mae_act", None), ("mae_act_g1", 1)]
 
 
 def test_bad_manifests_are_one_line_errors_that_name_the_fix(tmp_path):
@@ -94,6 +98,11 @@ def test_bad_manifests_are_one_line_errors_that_name_the_fix(tmp_path):
         tmp_path, rows={"x": {"recipe": "mini/mae_act_ukh", "overrides": ["model.hiden_dim=8"]}}, comparisons=[]
     )
     assert "temporal_ensemble must be one of" in bad(tmp_path, protocol={"report": {"temporal_ensemble": "sometimes"}})
+    assert "rows.x.group must be >= 1" in bad(tmp_path, rows={"x": {"recipe": "mini/mae_act_ukh", "group": 0}},
+                                              comparisons=[])  # fmt: skip
+    assert "train.eval_group must be >= 1" in bad(
+        tmp_path, rows={"x": {"recipe": "mini/mae_act_ukh", "overrides": ["train.eval_group=0"]}}, comparisons=[]
+    )
 
 
 def test_the_cli_reports_a_missing_study_in_one_line(tmp_path, capsys):

@@ -123,12 +123,13 @@ def test_selection_seeds_are_disjoint_from_the_reported_ones():
 
 def test_selection_rollouts_keep_best_success_and_no_snapshot(tiny_dataset_root, cache_dir, tmp_path):
     overrides = ["train.steps=4", "train.eval_every=2", "train.eval_episodes=2", "train.eval_max_steps=5",
-                 "train.val_every=2"]  # fmt: skip
+                 "train.val_every=2", "train.eval_group=1"]  # fmt: skip
     out = train(tiny(tiny_dataset_root, cache_dir, tmp_path / "run", *overrides), progress=False)
     for step in (2, 4):
         folder = out / "eval" / f"step_{step}"
         report = json.loads((folder / "eval.json").read_text())
         assert {e["seed"] for e in report["episodes"]} == {SELECTION_SEED_BASE}
+        assert report["protocol"]["group"] == 1  # train.eval_group (null: the default G)
         assert sorted(p.name for p in folder.iterdir()) == ["eval.json", "table.md"]  # no checkpoint left behind
     assert not list(out.glob(".*snapshot*"))
     assert [s for s, _ in scalars(out, "eval/success_mean")] == [2, 4]
