@@ -24,7 +24,7 @@ from tqdm.auto import tqdm
 import maeact
 from maeact.data.atomic import sweep_temp_files, write_json
 from maeact.data.hdf5 import EpisodeFileError, episode_path, list_episodes, read_episode, write_episode
-from maeact.data.meta import META_FILE, read_meta
+from maeact.data.meta import META_FILE, MetaFileError, read_meta
 from maeact.data.scripted_episode import ScriptedDemo
 from maeact.envs.assets import load_physics
 from maeact.envs.render import DEFAULT_MULTISAMPLE
@@ -227,6 +227,23 @@ def _select(attempts: Iterable[Attempt], n: int, keep_failed: bool) -> list[Atte
     return chosen[:n]
 
 
+def collected(task: str, episodes: int, out: str | Path, *, image_size: tuple[int, int] = (480, 640),
+              cameras: Sequence[str] = ("top",), seed: int = 0, keep_failed: bool = False, shadows: bool = True,
+              multisample: int = DEFAULT_MULTISAMPLE, compression: str | None = "gzip") -> bool:  # fmt: skip
+    """Whether `collect` with these arguments would find nothing to do: its meta.json has these settings and
+    enough good attempts, and every kept episode's file is intact with its seed. Reads the episodes' small
+    arrays only (no physics, no rendering), so a study checks its data in-process instead of starting a
+    collection per task on every launch; any doubt (other settings, a corrupt file) is False: `collect` decides."""
+    out = Path(out)
+    settings = CollectSettings(task, int(seed), (int(image_size[0]), int(image_size[1])), tuple(cameras), shadows,
+                               compression, int(multisample))  # fmt: skip
+    try:
+        kept = _select(_load_meta(out, settings), episodes, keep_failed) if out.is_dir() else []
+    except (CollectError, MetaFileError):
+        return False
+    return len(kept) == episodes and all(_existing_seed(episode_path(out, i)) == a.seed for i, a in enumerate(kept))
+
+
 def collect(
     task: str,
     episodes: int,
@@ -285,8 +302,10 @@ def collect(
     attempts = _load_meta(out, settings)
     pool = spawn_pool(workers) if workers > 1 else None
     with pool or contextlib.nullcontext():  # leaving early (Ctrl-C, an error) terminates the workers
-        bar = tqdm(total=episodes, desc=f"screen {task}", unit="ep", disable=not progress)
-        bar.update(min(len(_select(attempts, episodes, keep_failed)), episodes))
+        screened = min(len(_select(attempts, episodes, keep_failed)), episodes)
+        # no bar for a phase with nothing left to do (it would print a rate of episodes done in no time)
+        bar = tqdm(total=episodes, desc=f"screen {task}", unit="ep", disable=not progress or screened == episodes)
+        bar.update(screened)
         while len(_select(attempts, episodes, keep_failed)) < episodes and len(attempts) < cap:
             missing = episodes - len(_select(attempts, episodes, keep_failed))
             batch = min(cap - len(attempts), max(missing, workers))
@@ -306,7 +325,7 @@ def collect(
         mine = [(i, a) for i, a in enumerate(kept) if shard is None or i % shard[1] == shard[0]]
         todo = [(settings, i, a.seed, out) for i, a in mine if _existing_seed(episode_path(out, i)) != a.seed]
         skipped = len(mine) - len(todo)
-        bar = tqdm(total=len(mine), initial=skipped, desc=f"record {task}", unit="ep", disable=not progress)
+        bar = tqdm(total=len(mine), initial=skipped, desc=f"record {task}", unit="ep", disable=not progress or not todo)
         for _ in _map(_record, todo, pool):
             bar.update(1)
         bar.close()

@@ -113,7 +113,10 @@ def select_jobs(study: Study, only: Iterable[str] = (), seeds: Iterable[int] | N
 
 
 def collect_missing(study: Study, jobs: list[Job], workers_env: dict | None = None) -> None:
-    """``maeact collect`` each task the selected jobs train on (it resumes: episodes already there are kept)."""
+    """``maeact collect`` each task the selected jobs train on whose dataset is not complete yet (it resumes:
+    episodes already there are kept); a complete one is checked in-process, without starting a collection."""
+    from maeact.data.collect import collected
+
     needed: dict[str, list[str]] = {}
     for job in jobs:
         if not is_done(job):
@@ -123,6 +126,11 @@ def collect_missing(study: Study, jobs: list[Job], workers_env: dict | None = No
         spec = study.config.data[name]
         for task in tasks:
             out = Path(spec.root) / f"sim_{task}_scripted"
+            size = {"image_size": tuple(spec.image_size)} if spec.image_size else {}
+            if collected(task, spec.episodes, out, cameras=spec.cameras, seed=spec.seed, shadows=spec.shadows,
+                         multisample=spec.multisample, **size):  # fmt: skip
+                print(f"data {task}: {spec.episodes} episodes in {out}", flush=True)
+                continue
             cmd = [sys.executable, "-m", "maeact.cli", "collect", "--task", task, "--episodes", str(spec.episodes),
                    "--seed", str(spec.seed), "--cameras", ",".join(spec.cameras), "--workers", str(spec.workers),
                    "--multisample", str(spec.multisample), "--out", str(out)]  # fmt: skip

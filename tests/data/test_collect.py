@@ -10,10 +10,13 @@ import numpy as np
 import pytest
 
 from maeact.cli import main
-from maeact.data.collect import CollectError, collect
+from maeact.data.collect import CollectError, collect, collected
 from maeact.data.hdf5 import list_episodes, read_episode
 from maeact.envs.tasks import TASKS
 from tests.conftest import TINY
+
+SETTINGS = {k: v for k, v in TINY.items() if k != "progress"}
+"""The tiny collection's dataset settings (what `collected` compares)."""
 
 
 def _arrays(path):
@@ -50,11 +53,15 @@ def test_resume_skips_present_and_rewrites_corrupt(tiny_cube, tmp_path):
     for p in list_episodes(tiny_cube):
         (folder / p.name).write_bytes(p.read_bytes())
     (folder / "meta.json").write_text((tiny_cube / "meta.json").read_text())
+    assert collected("transfer_cube", 2, folder, seed=0, **SETTINGS)  # what `maeact study run` checks in-process
+    assert not collected("transfer_cube", 3, folder, seed=0, **SETTINGS)  # one more episode to collect
+    assert not collected("transfer_cube", 2, folder, seed=5, **SETTINGS)  # other settings: collect says so
     report = collect("transfer_cube", 2, folder, seed=0, **TINY)
     assert (report.written, report.skipped) == (0, 2)
     # A truncated file (a crash outside our atomic writes, a bad copy) is recorded again, the good one kept.
     bad = folder / "episode_1.hdf5"
     bad.write_bytes(bad.read_bytes()[:1000])
+    assert not collected("transfer_cube", 2, folder, seed=0, **SETTINGS)
     report = collect("transfer_cube", 2, folder, seed=0, **TINY)
     assert (report.written, report.skipped) == (1, 1)
     assert len(list_episodes(folder)) == 2
