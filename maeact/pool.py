@@ -11,22 +11,36 @@ finishing the step and writing ``last.pt``. Workers from :func:`spawn_pool` igno
 from __future__ import annotations
 
 import multiprocessing as mp
+import os
 import signal
 from collections.abc import Callable, Iterable, Iterator
 from multiprocessing.pool import Pool
 from typing import Any
 
+PRELOAD = ["maeact", "torch", "tensordict"]
+"""What the fork server imports once, so that a worker starts in ~0.1 s instead of ~5 s of imports (torch and
+tensordict, which pulls in torch._dynamo, are most of it). ``maeact`` first: it loads triton before anything
+can create an EGL context (the other order segfaults). Nothing here creates a GL context or starts a thread."""
 
-def _init_worker(initializer: Callable[..., Any] | None, initargs: tuple) -> None:
+
+def _init_worker(initializer: Callable[..., Any] | None, initargs: tuple, environ: dict[str, str]) -> None:
+    os.environ.clear()  # the pool owner's environment now, not the fork server's from when it started
+    os.environ.update(environ)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     if initializer is not None:
         initializer(*initargs)
 
 
 def spawn_pool(processes: int, initializer: Callable[..., Any] | None = None, initargs: tuple = ()) -> Pool:
-    """A ``spawn`` pool (MuJoCo's GL context and torch's threads do not survive a fork) whose workers ignore
-    SIGINT; use it as a context manager, so that leaving the block early (an interrupt, an error) terminates it."""
-    return mp.get_context("spawn").Pool(processes, initializer=_init_worker, initargs=(initializer, initargs))
+    """A pool of fresh workers whose workers ignore SIGINT; use it as a context manager, so that leaving the block
+    early (an interrupt, an error) terminates it.
+
+    Workers fork from a ``forkserver`` that has imported only :data:`PRELOAD` (MuJoCo's GL context and torch's
+    threads do not survive a fork of the pool's owner, which may hold both); each then prepares itself like a
+    ``spawn`` worker (the owner's ``sys.path``, working folder and, through the initializer, environment)."""
+    ctx = mp.get_context("forkserver")
+    ctx.set_forkserver_preload(PRELOAD)
+    return ctx.Pool(processes, initializer=_init_worker, initargs=(initializer, initargs, dict(os.environ)))
 
 
 def imap_polling(pool: Pool, fn: Callable, jobs: Iterable, poll: Callable[[], None], every_s: float = 0.5) -> Iterator:

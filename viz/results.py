@@ -29,7 +29,7 @@ from maeact.analysis.runs import row_and_tasks
 from maeact.analysis.tables import table_row
 from maeact.analysis.task_style import registry_order, task_color, task_label
 from maeact.envs.tasks import TASKS as REGISTRY
-from maeact.modules.executors import ACT_ENSEMBLE_K
+from maeact.modules.config import ACT_ENSEMBLE_K
 from viz.paper import MODES, PAPER, PAPER_EPISODES, PAPER_ROWS, PAPER_SEEDS, TABLE1, TASKS
 
 MODE_LABELS = {"te": "w/ temporal ensemble", "no_te": "w/o temporal ensemble"}

@@ -13,8 +13,6 @@ from typing import ClassVar
 
 import torch
 from torch import Tensor, nn
-from torchvision.models import resnet18
-from torchvision.ops.misc import FrozenBatchNorm2d
 
 IMAGENET_MEAN = (0.485, 0.456, 0.406)
 IMAGENET_STD = (0.229, 0.224, 0.225)
@@ -36,6 +34,9 @@ def resnet18_body(weights: str | None = None) -> nn.Sequential:
     ``weights`` is an optional local ``.pth`` with a torchvision resnet18 ``state_dict``; its ``fc`` entries are
     accepted and dropped. Nothing is downloaded.
     """
+    from torchvision.models import resnet18  # ~0.35 s to import: only image policies need it
+    from torchvision.ops.misc import FrozenBatchNorm2d
+
     net = resnet18(weights=None, norm_layer=FrozenBatchNorm2d)
     if weights is not None:
         _load_weights(net, Path(weights))

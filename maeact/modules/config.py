@@ -16,6 +16,11 @@ SELECTIONS = ("prototype", "teacher")
 PROTOTYPE_INPUTS = ("memory", "objects", "start")
 BACKBONES = ("resnet18",)
 
+ACT_ENSEMBLE_K = 0.01
+"""ACT's temporal-ensemble weight: w_i = exp(-k i) over the predictions for a step, i = 0 the oldest. At 0.01 the
+100 predictions of a C = 100 chunk weigh 1 to 0.37: nearly a plain average. A negative k favours the newest.
+(Here, with no torch to import, so that reports and figures can name it.)"""
+
 
 @dataclass
 class BackboneConfig:

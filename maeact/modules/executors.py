@@ -18,6 +18,8 @@ from tensordict.nn import TensorDictModuleBase
 from tensordict.utils import NestedKey
 from torch import Tensor
 
+from maeact.modules.config import ACT_ENSEMBLE_K
+
 
 def observation_keys(policy: TensorDictModuleBase) -> list[NestedKey]:
     """The policy's inputs under ``"observation"``: what it may read at inference."""
@@ -152,11 +154,6 @@ class ChunkExecutor(_Executor):
         self.chunk = torch.empty_like(pred)
         self.step = torch.zeros(pred.shape[0], dtype=torch.long, device=pred.device)
         self._allocated = True
-
-
-ACT_ENSEMBLE_K = 0.01
-"""ACT's temporal-ensemble weight: w_i = exp(-k i) over the predictions for a step, i = 0 the oldest. At 0.01 the
-100 predictions of a C = 100 chunk weigh 1 to 0.37: nearly a plain average. A negative k favours the newest."""
 
 
 class TemporalEnsemble(_Executor):

@@ -12,12 +12,13 @@ import logging
 import socket
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from torchrl.record.loggers import Logger
 
-from maeact.recording.run_recording import RunRecording
+if TYPE_CHECKING:  # rerun (~0.35 s to import) loads only when a run records
+    from maeact.recording.run_recording import RunRecording
 
 log = logging.getLogger(__name__)
 
@@ -63,6 +64,8 @@ def rerun_logger(out: Path, total_steps: int, mode: str, port: int) -> RerunLogg
                     f"train.rerun=serve: port {serve} is taken ({e.strerror}); serve on another with "
                     "train.rerun_port=<port>, or record to the file only with train.rerun=file"
                 ) from None
+    from maeact.recording.run_recording import RunRecording
+
     return RerunLogger(RunRecording(out, total_steps, serve_port=serve))
 
 
