@@ -13,7 +13,9 @@ from filelock import FileLock
 from maeact.data.collect import collect
 
 # One thread: on 2 shared cores, two torch threads make small ops 15-70x slower whenever another job holds a core.
+# The processes the tests start (the CLI, a study's stages, torchrun's ranks) inherit it through the environment.
 torch.set_num_threads(1)
+os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 TINY_MODEL = ["model.hidden_dim=32", "model.ff_dim=64", "model.enc_layers=1", "model.cvae_layers=1",
               "model.chunk_size=10"]  # fmt: skip
@@ -22,7 +24,8 @@ TINY_MAE_ACT = ["data.tasks=[transfer_cube,insertion]", "model.observation=state
                 "model.queries=mixture", "model.heads=task"]  # fmt: skip
 """The MAE-ACT row (prototype, mixture queries, task heads) at toy size, state-only."""
 
-TINY = {"image_size": (24, 32), "shadows": False, "progress": False}
+TINY = {"image_size": (24, 32), "shadows": False, "multisample": 0, "progress": False}
+"""The tiny datasets' collection settings: no shadows and no multisampling (each halves a software-GL frame)."""
 
 SIMULATION_FIXTURES = {"tiny_dataset_root", "tiny_cube"}
 """Fixtures that collect scripted episodes in MuJoCo: a test using one is a simulation test."""
@@ -36,7 +39,6 @@ LONGEST = (
     "tests/project/test_gpu_check.py::",
     "tests/study/test_study.py::test_a_study_killed_half_way",
     "tests/data/test_collect.py::test_shards_together",
-    "tests/recording/test_rerun.py::test_run_view_real_episode",
     "tests/data/test_collect.py::test_resume_skips_present",
     "tests/training/test_reliability.py::test_training_killed_anywhere",
     "tests/training/test_reliability.py::test_ddp_ranks_agree",

@@ -90,26 +90,28 @@ def test_other_settings_in_folder_is_an_error(tiny_cube, tmp_path):
 
 
 def test_multisampling_is_a_dataset_setting(tiny_cube, tmp_path):
-    """``--multisample 0`` draws the same demonstration with other pixels and says so in meta.json, so the folder
-    is not extended with the default; a folder from before the setting existed reads as the scene's 4 samples."""
-    plain = tmp_path / "plain"
-    assert main(["collect", "--task", "transfer_cube", "--episodes", "1", "--out", str(plain), "--image-size",
-                 "24x32", "--no-shadows", "--multisample", "0"]) == 0  # fmt: skip
-    assert json.loads((plain / "meta.json").read_text())["settings"]["multisample"] == 0
-    ours, theirs = read_episode(plain / "episode_0.hdf5"), read_episode(tiny_cube / "episode_0.hdf5")
+    """The fixture's ``multisample 0`` and the default 4 samples draw the same demonstration with other pixels and
+    meta.json says which, so a folder is not extended with the other; a folder from before the setting existed
+    reads as the scene's 4 samples."""
+    msaa = tmp_path / "msaa"
+    assert main(["collect", "--task", "transfer_cube", "--episodes", "1", "--out", str(msaa), "--image-size",
+                 "24x32", "--no-shadows"]) == 0  # fmt: skip
+    assert json.loads((msaa / "meta.json").read_text())["settings"]["multisample"] == 4
+    assert json.loads((tiny_cube / "meta.json").read_text())["settings"]["multisample"] == 0
+    ours, theirs = read_episode(msaa / "episode_0.hdf5"), read_episode(tiny_cube / "episode_0.hdf5")
     np.testing.assert_array_equal(ours.qpos, theirs.qpos)
     assert (np.abs(ours.images["top"].astype(int) - theirs.images["top"]).max(-1) > 10).mean() > 0.01
     with pytest.raises(CollectError, match="other settings"):
-        collect("transfer_cube", 1, plain, seed=0, **TINY)
+        collect("transfer_cube", 1, msaa, seed=0, **TINY)
     with pytest.raises(CollectError, match="--multisample must be >= 0"):
-        collect("transfer_cube", 1, tmp_path / "bad", seed=0, multisample=-1, **TINY)
+        collect("transfer_cube", 1, tmp_path / "bad", seed=0, **{**TINY, "multisample": -1})
     old = tmp_path / "old"
-    shutil.copytree(tiny_cube, old, ignore=shutil.ignore_patterns(".cache"))
+    shutil.copytree(msaa, old)
     meta = json.loads((old / "meta.json").read_text())
     del meta["settings"]["multisample"]
     (old / "meta.json").write_text(json.dumps(meta))
-    report = collect("transfer_cube", 2, old, seed=0, **TINY)
-    assert (report.written, report.skipped) == (0, 2)
+    report = collect("transfer_cube", 1, old, seed=0, **{**TINY, "multisample": 4})
+    assert (report.written, report.skipped) == (0, 1)
 
 
 def test_too_few_successes_is_a_clear_error(tmp_path):
@@ -152,7 +154,7 @@ def test_shards_together_are_the_unsharded_dataset(tiny_cube, tmp_path):
     first = collect("transfer_cube", 2, shared, seed=0, shard=(0, 2), **TINY)
     assert [p.name for p in list_episodes(shared)] == ["episode_0.hdf5"] and first.written == 1
     assert main(["collect", "--task", "transfer_cube", "--episodes", "2", "--out", str(shared), "--image-size",
-                 "24x32", "--no-shadows", "--shard", "1/2"]) == 0  # fmt: skip
+                 "24x32", "--no-shadows", "--multisample", "0", "--shard", "1/2"]) == 0  # fmt: skip
     names = [p.name for p in list_episodes(tiny_cube)]
     assert [p.name for p in list_episodes(shared)] == names
     for name in names:

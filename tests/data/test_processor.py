@@ -62,7 +62,7 @@ def test_deployment_matches_training_and_round_trips(tiny_dataset_root, tmp_path
     torch.testing.assert_close(deployed["observation", "env_state"], expected["observation", "env_state"])
     action = torch.randn(1, 10, 14)
     torch.testing.assert_close(processor.normalize_action(processor.action(action, 1), row), action)
-    assert processor.render_settings("insertion") == ((24, 32), False, 4)  # what the tiny dataset was rendered at
+    assert processor.render_settings("insertion") == ((24, 32), False, 0)  # what the tiny dataset was rendered at
 
 
 def test_a_shared_object_shares_its_slot(tiny_dataset_root, tmp_path):

@@ -5,7 +5,7 @@ script wrote.
 and the others as of commit d43256c, removed since) wrote on this module's tiny checkpoint, run from its work
 folder with the arguments of :data:`CASES` (grad_cosine.py printed its JSON to stdout and its table to stderr;
 prototype_probe.py printed only JSON). Each case runs the same arguments through ``maeact diagnose`` and compares
-the JSON (its text, or, on a CPU whose float rounding differs, its numbers to 1e-6) and the table (text).
+the JSON (its text, or, on a CPU whose float rounding differs, its numbers to 1e-5) and the table (text).
 """
 
 from __future__ import annotations
@@ -71,7 +71,8 @@ def work(tiny_dataset_root, tmp_path_factory) -> Path:
 
 
 def assert_same(new, old, where: str = "") -> None:
-    """Equal JSON values: keys in the same order, strings and integers exact, floats to 1e-6."""
+    """Equal JSON values: keys in the same order, strings and integers exact, floats to 1e-5 (float32 sums
+    rounded by another CPU's kernels: a std over a few cosines near 0.74 moved 2e-6 between AVX-512 and AVX2)."""
     if isinstance(old, dict):
         assert isinstance(new, dict) and list(new) == list(old), f"{where}: keys {list(new)} != {list(old)}"
         for key in old:
@@ -81,7 +82,7 @@ def assert_same(new, old, where: str = "") -> None:
         for i, (a, b) in enumerate(zip(new, old, strict=True)):
             assert_same(a, b, f"{where}/{i}")
     elif isinstance(old, float):
-        assert new == pytest.approx(old, rel=1e-6, abs=1e-9), f"{where}: {new} != {old}"
+        assert new == pytest.approx(old, rel=1e-5, abs=1e-7), f"{where}: {new} != {old}"
     else:
         assert new == old and type(new) is type(old), f"{where}: {new!r} != {old!r}"
 

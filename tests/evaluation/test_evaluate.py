@@ -338,18 +338,19 @@ def test_eval_bf16_channels_last_runs_records_and_stays_deterministic(image_ckpt
 
 
 def test_evaluation_renders_with_the_training_data_multisampling(image_ckpt, tmp_path):
-    """The processor's render settings reach the evaluation env: the same weights whose data was drawn without
-    multisampling see other pixels, so play another episode."""
+    """The processor's render settings reach the evaluation env: the same weights whose data was drawn with
+    multisampling (the fixture's is drawn without) see other pixels, so play another episode."""
     from maeact.checkpoint import load_policy
 
     policy, recipe, processor = load_policy(image_ckpt)
-    render = {task: {**settings, "multisample": 0} for task, settings in processor.render.items()}
-    plain = save_checkpoint(tmp_path / "plain.pt", recipe=recipe, policy=policy,
-                            processor=dataclasses.replace(processor, render=render), step=0)  # fmt: skip
-    assert load_policy(plain)[2].render_settings("transfer_cube").multisample == 0
+    assert processor.render_settings("transfer_cube").multisample == 0
+    render = {task: {**settings, "multisample": 4} for task, settings in processor.render.items()}
+    msaa = save_checkpoint(tmp_path / "msaa.pt", recipe=recipe, policy=policy,
+                           processor=dataclasses.replace(processor, render=render), step=0)  # fmt: skip
+    assert load_policy(msaa)[2].render_settings("transfer_cube").multisample == 4
     kwargs = {"episodes": 1, "seeds": 1, "max_steps": 6, "temporal_ensemble": "on", "progress": False}
     drawn = [evaluate(ckpt, out=tmp_path / name, **kwargs)["episodes"][0]["digest"]
-             for name, ckpt in (("msaa", image_ckpt), ("plain", plain))]  # fmt: skip
+             for name, ckpt in (("plain", image_ckpt), ("msaa", msaa))]  # fmt: skip
     assert drawn[0] != drawn[1]
 
 

@@ -5,13 +5,13 @@ from __future__ import annotations
 
 import doctest
 import io
+import shutil
 from datetime import timedelta
 
 import numpy as np
 import pytest
 from PIL import Image as PILImage
 
-from maeact.data.collect import collect
 from maeact.data.hdf5 import Episode, EpisodeFileError, episode_path, read_episode, write_episode
 from maeact.envs.robot import CONTROL_DT
 from maeact.recording import (
@@ -135,10 +135,11 @@ def test_run_view_folder(dataset):
     assert {"episode 0", "episode 1", "top", "left_waist"} <= set(rec.blueprint_names())
 
 
-def test_run_view_real_episode(tmp_path):
-    """One scripted demonstration as collected, viewed through the file path (default output next to it)."""
-    collect("transfer_cube", 1, tmp_path / "d", image_size=(H, W), shadows=False, progress=False)
-    path = tmp_path / "d" / "episode_0.hdf5"
+def test_run_view_real_episode(tiny_cube, tmp_path):
+    """One scripted demonstration as collected (the fixture's), viewed through the file path (default output next
+    to it)."""
+    path = tmp_path / "episode_0.hdf5"
+    shutil.copy(tiny_cube / "episode_0.hdf5", path)
     out = run_view(path, None, None, None)
     assert out == path.with_suffix(".rrd")
     rec = Recording(out)

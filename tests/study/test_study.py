@@ -175,12 +175,15 @@ SELECTED_ONLY = {"report": {"episodes": 1, "seed_groups": 2, "max_steps": 30, "c
 
 @pytest.mark.slow
 def test_a_study_killed_half_way_redoes_nothing_and_reports_as_an_uninterrupted_one(tmp_path):
-    study_dir = write_study(tmp_path / "a" / "study", protocol=SELECTED_ONLY)
+    """One training seed, one slot: act_cube/seed0 trains and is evaluated, then mae_act/seed0 trains and is killed
+    (SIGKILL to the runner), stopped (``maeact study stop``) and resumed; running stages side by side is
+    the failed-stage test's."""
+    study_dir = write_study(tmp_path / "a" / "study", protocol=SELECTED_ONLY, seeds=[0])
     study = load_study(study_dir)
     env = dict(os.environ, OMP_NUM_THREADS="1")
-    cmd = [sys.executable, "-m", "maeact.cli", "study", "run", str(study_dir), "--slots", "2"]
+    cmd = [sys.executable, "-m", "maeact.cli", "study", "run", str(study_dir), "--slots", "1"]
     runner = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
-    first, killed = study.jobs[0], study.jobs[2]  # act_cube/seed0, then mae_act/seed0 (the third job)
+    first, killed = study.jobs  # act_cube/seed0 (done before the second starts), then mae_act/seed0
     checkpoint = Path(killed.run_dir) / "last.pt"
     _wait(lambda: checkpoint.is_file() or runner.poll() is not None, 600, "mae_act/seed0 to train")
     assert runner.poll() is None, runner.stdout.read().decode()[-3000:]
@@ -200,20 +203,20 @@ def test_a_study_killed_half_way_redoes_nothing_and_reports_as_an_uninterrupted_
     assert cli(["study", "stop", str(study_dir)]) == 0
     assert runner.wait(timeout=300) == 130  # KeyboardInterrupt's status: stopped, not failed
     _wait(lambda: runner_info(study) is None, 120, "the stopped jobs to end")
-    assert "stopped" in study_status(study) or "4 of 4 jobs done" in study_status(study)
+    assert "stopped" in study_status(study) or "2 of 2 jobs done" in study_status(study)
 
-    assert cli(["study", "run", str(study_dir), "--slots", "2"]) == 0
+    assert cli(["study", "run", str(study_dir)]) == 0
     for key, mtime in done_before.items():  # finished jobs were not redone
         assert (study_dir / key / TIMING_NAME).stat().st_mtime_ns == mtime
     train_log = (Path(study.runs_root) / ".study" / "logs" / "mae_act_seed0.train.log").read_text()
     assert train_log.count("$ ") >= 2 and "resume=true" in train_log  # the killed training resumed from last.pt
-    assert "4 of 4 jobs done" in study_status(study)
+    assert "2 of 2 jobs done" in study_status(study)
     assert cli(["study", "run", str(study_dir)]) == 0  # a rerun of a finished study does nothing
 
     # The killed job trained again from scratch, uninterrupted, through submitit's local executor
     data = {"state": {"root": str(tmp_path / "a" / "data"), "episodes": 2, "cameras": []}}
     twin_dir = write_study(tmp_path / "b" / "study", runs=str(tmp_path / "b" / "runs"), data=data,
-                           protocol=SELECTED_ONLY)  # fmt: skip
+                           protocol=SELECTED_ONLY, seeds=[0])  # fmt: skip
     twin = load_study(twin_dir)
     executor = SubmititExecutor(tmp_path / "b" / "submitit", cluster="local", slots=1, study="tiny")
     assert run_study(twin, executor, only=["mae_act"], seeds=[0]) == 0
@@ -248,18 +251,27 @@ def test_a_second_runner_is_refused_in_one_line(tmp_path):
 
 @pytest.mark.simulation
 def test_a_failed_stage_is_reported_with_its_status_and_log_and_the_others_go_on(tmp_path, capsys):
+    """Two rows in two slots, side by side: one's evaluation fails, the other's job is done all the same."""
     rows = {
         "no_selection": {
             "recipe": "mini/act_separate_transfer_cube",
             "overrides": [*TINY, "train.steps=2"],
             "checkpoints": ["best_success"],
-        }
-    }  # trained without selection rollouts: no such file
+        },  # trained without selection rollouts: no such file
+        "fine": {
+            "recipe": "mini/act_separate_transfer_cube",
+            "overrides": [*TINY, "train.steps=2"],
+            "checkpoints": ["last"],
+        },
+    }
     study_dir = write_study(tmp_path / "study", rows=rows, comparisons=[], seeds=[0])
-    assert cli(["study", "run", str(study_dir)]) == 2
-    assert "some jobs of tiny failed" in capsys.readouterr().err
+    assert cli(["study", "run", str(study_dir), "--slots", "2"]) == 2
+    captured = capsys.readouterr()
+    assert "some jobs of tiny failed" in captured.err
+    assert captured.out.index("start  fine/seed0 train") < captured.out.index("done   ")  # side by side
     status = study_status(load_study(study_dir))
     assert "failed     evaluate exited with status 1" in status and "no_selection_seed0.evaluate.log" in status
+    assert "1 of 2 jobs done" in status
     log = next((tmp_path / "runs" / ".study" / "logs").glob("no_selection_seed0.evaluate.log")).read_text()
     assert "best_success.pt does not exist" in log and "train.eval_every > 0" in log
 
