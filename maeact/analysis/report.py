@@ -31,11 +31,11 @@ def write_study_report(
     layout: Mapping[str, RowLayout] | None = None,
     pairs: Sequence[tuple[str, str]] = (),
     tables: Path,
-    figures: Path,
+    figures: Path | None,
     header: str = "",
 ) -> StudyReport:
-    """Write the study's tables to ``tables`` (Markdown) and ``curves.png`` / ``success.png`` into ``figures``.
-    A comparison whose row has no results yet is listed as pending, not dropped."""
+    """Write the study's tables to ``tables`` (Markdown) and ``curves.png`` / ``success.png`` into ``figures``
+    (None: the tables alone). A comparison whose row has no results yet is listed as pending, not dropped."""
     rows = load_study(Path(folder), layout)
     if not rows:
         raise FileNotFoundError(f"no <unit>/seed<k>/eval.json under {folder}: nothing to report yet")
@@ -43,8 +43,10 @@ def write_study_report(
     tasks = registry_order(t for row in rows.values() for t in row.runs)
     text = (header + "\n\n" if header else "") + study_markdown(rows, tasks, ready, pending) + "\n"
     write_atomic(tables, lambda p: p.write_text(text))
-    figures.mkdir(parents=True, exist_ok=True)
     written = [tables]
+    if figures is None:
+        return StudyReport(text, tuple(written))
+    figures.mkdir(parents=True, exist_ok=True)
     for name, figure in (("curves.png", curves_figure(rows, tasks)), ("success.png", success_figure(rows, tasks))):
         figure.savefig(figures / name, dpi=120)
         written.append(figures / name)

@@ -58,7 +58,7 @@ def regenerated(request, tmp_path_factory) -> tuple[str, str]:
     from maeact.study.report import report_header
 
     report = write_study_report(study.folder, layout=study.layout(), pairs=study.comparisons(),
-                                tables=out / "results.md", figures=out, header=report_header(study))  # fmt: skip
+                                tables=out / "results.md", figures=None, header=report_header(study))  # fmt: skip
     return name, report.text
 
 

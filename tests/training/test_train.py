@@ -350,10 +350,13 @@ def _average_worker(rank: int, port: int, queue) -> None:
 
 @pytest.mark.simulation  # a fresh interpreter or processes
 def test_gradient_mean_over_ranks_keeps_unused_parameters_gradient_free():
-    ctx = mp.get_context("spawn")
+    from maeact.pool import PRELOAD
+
+    ctx = mp.get_context("forkserver")  # fresh ranks, forked from a server that imported torch once
+    ctx.set_forkserver_preload(PRELOAD)
     queue = ctx.Queue()
     port = 29500 + os.getpid() % 1000
-    mp.start_processes(_average_worker, args=(port, queue), nprocs=2, start_method="spawn")
+    mp.start_processes(_average_worker, args=(port, queue), nprocs=2, start_method="forkserver")
     results = dict(queue.get(timeout=30) for _ in range(2))
     for grads in results.values():
         assert grads == [[1.5] * 3, [2.0] * 3, None]
