@@ -1,6 +1,7 @@
-# Issue 58's wall-time check: a six-task 3000-step row (MAE-ACT U, seed 0; its committed timing in
-# studies/six-tasks/mae_act_u_six/seed0 is one uninterrupted run, 1 thread, batch 1 everywhere, on an earlier
-# machine) trained twice side by side on one machine, the same recipe, seed, precision and threads: once with
+# Issue 58's wall-time check: a six-task 3000-step row (MAE-ACT U, seed 0) trained twice side by side on one
+# machine. Its committed timing in studies/six-tasks/mae_act_u_six/seed0 is no "before": train_s 1276 s there is
+# the last launch's segment of a run trained in several (its metrics.csv logs ~5 samples/s, i.e. ~10 s a step, for
+# most of the run, beside other jobs). Both rows: the same recipe, seed, precision and threads; once with
 # lockstep groups of 8 (selection rollouts and reported evaluation, today's default) and once at G 1 everywhere
 # (train.eval_group=1, group: 1), as every run was before lockstep groups. The weights are the same in both (the
 # training does not depend on G); the rows' timing.json records say what G saves:
