@@ -9,11 +9,14 @@ import tempfile
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
+from fnmatch import fnmatch
 from pathlib import Path
 from typing import Any
 
 _SLOW_WRITE_S = float(os.environ.get("MAEACT_TEST_SLOW_WRITE_S", "0") or 0)
-"""Seconds every atomic write waits before its rename: only the reliability tests set it."""
+"""Seconds an atomic write waits before its rename: only the reliability tests set it."""
+_SLOW_WRITE_GLOB = os.environ.get("MAEACT_TEST_SLOW_WRITE_GLOB", "") or "*"
+"""Which writes wait (a pattern of the file's name): the one a test kills inside, not every file the run writes."""
 
 
 @contextmanager
@@ -29,7 +32,7 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
     tmp_path.chmod(0o666 & ~umask)  # mkstemp makes it private; the final file gets the usual permissions
     try:
         yield tmp_path
-        if _SLOW_WRITE_S:  # test hook: widen the window in which a kill lands inside the write
+        if _SLOW_WRITE_S and fnmatch(path.name, _SLOW_WRITE_GLOB):  # test hook: widen the window of a kill
             time.sleep(_SLOW_WRITE_S)
         os.replace(tmp_path, path)
     finally:

@@ -110,13 +110,13 @@ def test_a_resumed_run_continues_the_recording(tiny_dataset_root, tmp_path):
 
 
 def test_a_run_killed_inside_the_recording_write_leaves_a_readable_file(tiny_dataset_root, tmp_path):
-    """SIGKILL while the second selection point's segment is being merged (every atomic write held open 0.5 s):
+    """SIGKILL while the second selection point's segment is being merged (the recording's writes held open 0.5 s):
     rerun's reader reads the file (the first point), ``rerun rrd verify`` passes, and the resumed run ends with
     every selection point in the same recording."""
     out = tmp_path / "run"
     args = [f"data.root={tiny_dataset_root}", f"data.cache_dir={tmp_path / 'cache'}", *TINY_MAE_ACT, *WATCHED,
             "train.steps=4", "train.ckpt_every=2", f"out={out}"]  # fmt: skip
-    env = {**os.environ, "MAEACT_TEST_SLOW_WRITE_S": "0.5"}
+    env = {**os.environ, "MAEACT_TEST_SLOW_WRITE_S": "0.5", "MAEACT_TEST_SLOW_WRITE_GLOB": RUN_RECORDING}
     cmd = [sys.executable, "-m", "maeact.cli", "train", "recipe=mini/mae_act_ukh", *args]
     proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     path = out / RUN_RECORDING

@@ -1,7 +1,7 @@
 """The standing reliability suite (issue 12): kill -9 and resume, interrupted collection, and every bad input.
 
 Each kill case runs the real command line in a subprocess, as a user would: a kill lands at a random point or,
-with the ``MAEACT_TEST_SLOW_WRITE_S`` hook slowing every atomic write, inside a checkpoint write. The bad inputs
+with the ``MAEACT_TEST_SLOW_WRITE_S`` hook slowing the atomic writes of one file, inside its write. The bad inputs
 run through the CLI's entry point in one process (one torch import, not one per case) and must each return
 status 2 with a single ``error:`` line, never a traceback. The suite prints what it measured (``-s``).
 """
@@ -44,10 +44,12 @@ TRAIN = [*TINY_MAE_ACT, "train.device=cpu", "train.num_threads=1", "train.log_ev
          "train.lr=1e-3", "train.steps=24", f"train.ckpt_every={CKPT_EVERY}", "train.val_every=4"]  # fmt: skip
 
 
-def _env(slow_write_s: float = 0.0) -> dict[str, str]:
+def _env(slow_write_s: float = 0.0, slow: str = "last.pt") -> dict[str, str]:
+    """The subprocesses' environment; ``slow_write_s``: the atomic writes of files named like ``slow`` wait that
+    long before their rename (the window a kill lands in)."""
     env = {**os.environ, "OMP_NUM_THREADS": "1", "PYTHONWARNINGS": "ignore"}
     if slow_write_s:
-        env["MAEACT_TEST_SLOW_WRITE_S"] = str(slow_write_s)
+        env |= {"MAEACT_TEST_SLOW_WRITE_S": str(slow_write_s), "MAEACT_TEST_SLOW_WRITE_GLOB": slow}
     return env
 
 
@@ -272,7 +274,7 @@ def test_interrupted_collection_resumes_to_identical_files(tmp_path):
     whole, split = tmp_path / "whole", tmp_path / "split"
     subprocess.run([*MAEACT, *args, "--out", str(whole)], env=_env(), check=True, capture_output=True)
     cmd = [*MAEACT, *args, "--out", str(split)]
-    _kill_when(cmd, lambda: any(split.glob(".episode_1.hdf5.*.tmp")), env=_env(slow_write_s=1.0))
+    _kill_when(cmd, lambda: any(split.glob(".episode_1.hdf5.*.tmp")), env=_env(slow_write_s=1.0, slow="episode_*.hdf5"))
     assert (split / "episode_0.hdf5").is_file() and not (split / "episode_1.hdf5").exists()
     subprocess.run(cmd, env=_env(), check=True, capture_output=True)
     names = sorted(p.name for p in whole.glob("episode_*.hdf5"))
