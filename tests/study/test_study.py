@@ -17,6 +17,7 @@ import pytest
 import yaml
 
 from maeact.cli import main as cli
+from maeact.data.collect import collect
 from maeact.study.executors import SlurmParameters, SubmititExecutor, sbatch_script
 from maeact.study.jobs import TIMING_NAME
 from maeact.study.manifest import ManifestError, load_study
@@ -180,6 +181,9 @@ def test_a_study_killed_half_way_redoes_nothing_and_reports_as_an_uninterrupted_
     the failed-stage test's."""
     study_dir = write_study(tmp_path / "a" / "study", protocol=SELECTED_ONLY, seeds=[0])
     study = load_study(study_dir)
+    for task in ("transfer_cube", "insertion"):  # the data here, in this process (the runner collecting what is
+        # missing is the failed-stage test's): the runner finds it complete and starts no collection
+        collect(task, 2, tmp_path / "a" / "data" / f"sim_{task}_scripted", seed=0, cameras=(), progress=False)
     env = dict(os.environ, OMP_NUM_THREADS="1")
     cmd = [sys.executable, "-m", "maeact.cli", "study", "run", str(study_dir), "--slots", "1"]
     runner = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
@@ -192,6 +196,8 @@ def test_a_study_killed_half_way_redoes_nothing_and_reports_as_an_uninterrupted_
     assert first.key in done_before and killed.key not in done_before
     runner.send_signal(signal.SIGKILL)
     runner.wait()
+    said = runner.stdout.read().decode()
+    assert "data insertion: 2 episodes in" in said and "\ncollect " not in said  # complete: checked, not collected
     _wait(lambda: runner_info(study) is None, 120, "the killed runner's jobs to stop")  # they wrote last.pt
     assert "stopped" in study_status(study) or "training" not in study_status(study)
 
