@@ -1,9 +1,12 @@
 """Planning an evaluation: its episode jobs, the lockstep groups they are played in, a shard's share of them.
 
 Jobs are listed task by task, mode by mode, seed group by seed group, episode by episode (the report's order).
-Each (task, mode) block is cut by index into groups of G consecutive jobs; the last group of a block holds fewer
-and is padded at run time with throw-away repeats (`maeact.evaluation.lockstep`), so every policy call has the
-same batch shape. Groups are formed from the whole evaluation before any shard or worker sees them, and a shard
+Each (task, mode) block of n jobs is cut by index into the fewest groups of at most G, ceil(n / G), each as full as
+that allows: groups of ceil(n / ceil(n / G)) consecutive jobs. A selection rollout's 10 episodes a task at G 8 are
+two groups of 5, not 8 and 2 padded to 8 (16 episodes' work for 10); 100 at G 8 stay 12 of 8 and one of 4. The
+last group of a block may hold fewer and is padded at run time with throw-away repeats
+(`maeact.evaluation.lockstep`), so every policy call of a block has the same batch shape. Groups are formed from
+the whole evaluation before any shard or worker sees them, and a shard
 takes every n-th group: an episode always shares its group, at the same place, with the same episodes, so its
 trajectory (and the report) is the same for any number of workers and any shard split.
 """
@@ -53,12 +56,14 @@ def plan_jobs(
 
 
 def plan_groups(jobs: list[EpisodeJob], size: int) -> list[EpisodeGroup]:
-    """``jobs`` cut into groups of ``size`` consecutive jobs of one task and mode (see the module docstring)."""
+    """``jobs`` cut into groups of at most ``size`` consecutive jobs of one task and mode, as few and as full as
+    that allows (see the module docstring)."""
     groups: list[EpisodeGroup] = []
     block: list[EpisodeJob] = []
     for job in [*jobs, None]:
         if block and (job is None or (job.task, job.temporal_ensemble) != (block[0].task, block[0].temporal_ensemble)):
-            groups += [EpisodeGroup(tuple(block[i : i + size]), size) for i in range(0, len(block), size)]
+            even = -(-len(block) // -(-len(block) // size))  # ceil(n / ceil(n / G))
+            groups += [EpisodeGroup(tuple(block[i : i + even]), even) for i in range(0, len(block), even)]
             block = []
         if job is not None:
             block.append(job)

@@ -57,7 +57,8 @@ class EvalProtocol:
     task_oracle: bool = False
     """A diagnostic: the true task routes the decoder (`maeact.modules.oracle`)."""
     group: int = DEFAULT_GROUP
-    """G: episodes stepped in lockstep through one policy call per control step (`maeact.evaluation.plan`)."""
+    """G: at most this many episodes stepped in lockstep through one policy call per control step; a task's
+    episodes are cut into as few groups as G allows, each as full as that allows (`maeact.evaluation.plan`)."""
 
     def __post_init__(self) -> None:
         if self.tasks is not None:

@@ -456,6 +456,14 @@ def test_lockstep_g1_plays_the_batch_1_episodes_and_groups_resume_whole(untraine
     _, recipe, processor = load_checked(str(untrained_ckpt))
     groups = plan_groups(plan_jobs(str(untrained_ckpt), protocol.resolved(recipe), processor), 2)
     assert [len(g.jobs) for g in groups] == [2, 1, 2, 1]  # per task: a full group, then a padded one
+    assert [g.size for g in groups] == [2] * 4
+    five = EvalProtocol(episodes=5, seeds=2, max_steps=8, temporal_ensemble="on", group=4).resolved(recipe)
+    cut = plan_groups(plan_jobs(str(untrained_ckpt), five, processor), 4)  # 10 a task: 3 groups of 4 at most
+    assert [(len(g.jobs), g.size) for g in cut] == [(4, 4), (4, 4), (2, 4)] * 2  # 12 slots for 10, not fewer
+    seven = EvalProtocol(episodes=5, seeds=2, max_steps=8, temporal_ensemble="on", group=8).resolved(recipe)
+    cut = plan_groups(plan_jobs(str(untrained_ckpt), seven, processor), 8)  # 10 a task at G 8: 2 x 5, not 8 + 2
+    assert [(len(g.jobs), g.size) for g in cut] == [(5, 5), (5, 5)] * 2
+    assert [j.episode for g in cut[:2] for j in g.jobs] == [0, 1, 2, 3, 4] * 2  # consecutive, in report order
     worker = RolloutWorker()
     job = groups[0].jobs[0]
     # The lockstep loop at G = 1 (forced past play_group's shortcut) equals RolloutWorker.run.
