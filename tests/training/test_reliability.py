@@ -158,10 +158,10 @@ def test_training_killed_anywhere_resumes_to_identical_parameters(tiny_dataset_r
     delay = rng.uniform(0.0, 2.0)
     marks: list[float] = []
 
-    def random_point() -> bool:
+    def random_point() -> bool:  # ... and before step 16, so that kill 3 has a checkpoint write left to land in
         if (split / "last.pt").exists() and not marks:
             marks.append(time.monotonic())
-        return bool(marks) and time.monotonic() - marks[0] > delay
+        return bool(marks) and (time.monotonic() - marks[0] > delay or _logged_step(split) >= 16)
 
     kill_and_count(random_point, 0.2)
     step_at_kill = read_checkpoint(split / "last.pt")["step"]
@@ -188,8 +188,8 @@ def test_training_killed_anywhere_resumes_to_identical_parameters(tiny_dataset_r
     done = subprocess.run(cmd, env=_env(), capture_output=True, text=True)
     assert done.returncode == 0, done.stderr[-2000:]
     print(f"\nkills survived: 3 (first inside the first checkpoint write; then {delay:.2f} s after a resume point "
-          f"existed, last.pt at step {step_at_kill}; then inside a later write), then a SIGTERM at step {stopped} "
-          f"(last.pt written there); steps lost per stop: "
+          f"existed or at step 16, last.pt at step {step_at_kill}; then inside a later write), then a SIGTERM at "
+          f"step {stopped} (last.pt written there); steps lost per stop: "
           f"{', '.join(map(str, lost))} (checkpoint every {CKPT_EVERY})")  # fmt: skip
     assert all(0 <= n <= CKPT_EVERY for n in lost), lost
 
