@@ -31,6 +31,14 @@ def _init_worker(initializer: Callable[..., Any] | None, initargs: tuple, enviro
         initializer(*initargs)
 
 
+def fresh_context() -> mp.context.BaseContext:
+    """The ``forkserver`` context whose server imports :data:`PRELOAD` once: fresh processes without the owner's
+    GL context or threads, started in ~0.1 s (pool workers here; the tests' gloo ranks)."""
+    ctx = mp.get_context("forkserver")
+    ctx.set_forkserver_preload(PRELOAD)
+    return ctx
+
+
 def spawn_pool(processes: int, initializer: Callable[..., Any] | None = None, initargs: tuple = ()) -> Pool:
     """A pool of fresh workers whose workers ignore SIGINT; use it as a context manager, so that leaving the block
     early (an interrupt, an error) terminates it.
@@ -38,9 +46,7 @@ def spawn_pool(processes: int, initializer: Callable[..., Any] | None = None, in
     Workers fork from a ``forkserver`` that has imported only :data:`PRELOAD` (MuJoCo's GL context and torch's
     threads do not survive a fork of the pool's owner, which may hold both); each then prepares itself like a
     ``spawn`` worker (the owner's ``sys.path``, working folder and, through the initializer, environment)."""
-    ctx = mp.get_context("forkserver")
-    ctx.set_forkserver_preload(PRELOAD)
-    return ctx.Pool(processes, initializer=_init_worker, initargs=(initializer, initargs, dict(os.environ)))
+    return fresh_context().Pool(processes, initializer=_init_worker, initargs=(initializer, initargs, dict(os.environ)))
 
 
 def imap_polling(pool: Pool, fn: Callable, jobs: Iterable, poll: Callable[[], None], every_s: float = 0.5) -> Iterator:

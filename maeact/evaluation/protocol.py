@@ -16,7 +16,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from maeact.evaluation.rollout import EVAL_SEED_BASE, SEED_STRIDE, eval_seeds
-from maeact.modules.executors import ACT_ENSEMBLE_K
+from maeact.modules.config import ACT_ENSEMBLE_K
 
 MODES = {"on": (True,), "off": (False,), "both": (True, False)}
 """``temporal_ensemble`` -> the modes run, in report order."""

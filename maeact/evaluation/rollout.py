@@ -21,7 +21,7 @@ import torch
 
 from maeact.envs.render import DEFAULT_MULTISAMPLE
 from maeact.envs.tasks import get_task
-from maeact.modules.executors import ACT_ENSEMBLE_K
+from maeact.modules.config import ACT_ENSEMBLE_K
 
 if TYPE_CHECKING:
     from tensordict import TensorDictBase

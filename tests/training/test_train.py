@@ -350,11 +350,9 @@ def _average_worker(rank: int, port: int, queue) -> None:
 
 @pytest.mark.simulation  # a fresh interpreter or processes
 def test_gradient_mean_over_ranks_keeps_unused_parameters_gradient_free():
-    from maeact.pool import PRELOAD
+    from maeact.pool import fresh_context
 
-    ctx = mp.get_context("forkserver")  # fresh ranks, forked from a server that imported torch once
-    ctx.set_forkserver_preload(PRELOAD)
-    queue = ctx.Queue()
+    queue = fresh_context().Queue()  # fresh ranks, forked from a server that imported torch once
     port = 29500 + os.getpid() % 1000
     mp.start_processes(_average_worker, args=(port, queue), nprocs=2, start_method="forkserver")
     results = dict(queue.get(timeout=30) for _ in range(2))
