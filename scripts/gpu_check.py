@@ -22,7 +22,8 @@ cpu``) in seconds: a GPU lent for minutes is not lost to a bug in it. Toy size: 
 timed step per cell, one training step per row, one 5-step episode per task and mode, lockstep at G = 1 and
 G = 4 over 6 episodes (a full group and a padded one), and ``torch.compile`` with dynamo's ``eager`` backend
 (the model's graph capture, where model code breaks, without AOT autograd's and inductor's minutes of tracing
-and code generation on a CPU: 21 s for the first row against 75 s with ``aot_eager``).
+and code generation on a CPU: 21 s for the first row against 75 s with ``aot_eager``) of MAE-ACT's row only
+(the script's compile path once; the graph capture is most of the check's time).
 ``--data-root`` uses collected episodes instead of collecting them (the rows' tasks as ``sim_<task>_scripted``).
 """
 
@@ -64,7 +65,8 @@ def speed_table(
     for name in PAPER_ROWS:
         recipe: RecipeConfig = load_recipe(name, list(overrides))
         eager_ms: dict[bool, float] = {}
-        for mode, amp, compiled in SPEED_MODES:
+        modes = SPEED_MODES if not tiny or name == PAPER_ROWS[-1] else SPEED_MODES[:-1]
+        for mode, amp, compiled in modes:
             torch.manual_seed(0)
             policy = build_policy(recipe.model).to(device).train()
             policy = policy.to(memory_format=torch.channels_last)

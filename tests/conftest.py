@@ -46,7 +46,6 @@ LONGEST = (
     "tests/training/test_reliability.py::test_evaluation_killed_half_way",
     "tests/training/test_reliability.py::test_every_bad_input",
     "tests/training/test_reliability.py::test_interrupted_collection",
-    "tests/training/test_train.py::test_ddp_two_gloo_processes",
     "tests/training/test_train_logging.py::test_wandb",
     "tests/data/test_collect.py::test_multisampling_is_a_dataset_setting",
     "tests/data/test_collect.py::test_shards_together",

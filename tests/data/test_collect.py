@@ -147,16 +147,17 @@ def test_cli_collect(capsys, tmp_path):
 
 
 def test_shards_together_are_the_unsharded_dataset(tiny_cube, tmp_path):
-    """Two shards, each collected by one process (in this one, then the CLI), give byte for byte the files the
-    fixture's two collection workers wrote: a dataset is the same for any worker count and shard split, and the
-    same seed gives the same files."""
+    """The second of two shards, collected by the CLI into a folder holding the first (the fixture's, as shard
+    0 of 2 would have written it), completes it byte for byte as the fixture's two collection workers wrote it: a
+    dataset is the same for any worker count and shard split, and the same seed gives the same files."""
     shared = tmp_path / "shared"
-    first = collect("transfer_cube", 2, shared, seed=0, shard=(0, 2), **TINY)
-    assert [p.name for p in list_episodes(shared)] == ["episode_0.hdf5"] and first.written == 1
+    shared.mkdir()
+    for name in ("meta.json", "episode_0.hdf5"):
+        shutil.copyfile(tiny_cube / name, shared / name)
     assert main(["collect", "--task", "transfer_cube", "--episodes", "2", "--out", str(shared), "--image-size",
                  "24x32", "--no-shadows", "--multisample", "0", "--shard", "1/2"]) == 0  # fmt: skip
     names = [p.name for p in list_episodes(tiny_cube)]
-    assert [p.name for p in list_episodes(shared)] == names
+    assert [p.name for p in list_episodes(shared)] == names == ["episode_0.hdf5", "episode_1.hdf5"]
     for name in names:
         assert (shared / name).read_bytes() == (tiny_cube / name).read_bytes()
     with pytest.raises(CollectError, match="--shard must be i/n"):

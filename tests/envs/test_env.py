@@ -14,6 +14,7 @@ from torchrl.envs.utils import check_env_specs
 
 from maeact.envs import TASKS, get_task
 from maeact.envs.aloha import INIT_ENV_STATE_KEY, RENDER_KEY, AlohaEnv
+from maeact.pool import fresh_context
 
 
 def test_mujoco_gl_defaults_to_egl():
@@ -143,8 +144,15 @@ def _make_env(task: str = "transfer_cube"):
     return AlohaEnv(task, cameras=["top"], image_size=(24, 32), shadows=False, max_steps=3)
 
 
-def test_parallel_env_spawn():
-    env = ParallelEnv(2, EnvCreator(_make_env), mp_start_method="spawn")
+def _parallel(makers) -> ParallelEnv:
+    """Two workers from the preloaded fork server of maeact's pools: fresh processes (none of this one's GL
+    context or threads, as with ``spawn``) that start in ~0.1 s instead of ~6 s of imports each."""
+    fresh_context()  # sets the server's preload (maeact, torch, tensordict) before it first starts
+    return ParallelEnv(2, makers, mp_start_method="forkserver")
+
+
+def test_parallel_env_in_fresh_processes():
+    env = _parallel(EnvCreator(_make_env))
     try:
         env.set_seed(0)
         td = env.rollout(3)
@@ -159,7 +167,7 @@ def test_parallel_env_spawn():
 def test_parallel_env_runs_the_new_tasks_side_by_side():
     """One worker per new task (their specs match: two objects each)."""
     makers = [EnvCreator(partial(_make_env, task)) for task in ("stack_cube", "cube_to_bin")]
-    env = ParallelEnv(2, makers, mp_start_method="spawn")
+    env = _parallel(makers)
     try:
         env.set_seed(0)
         td = env.rollout(3, policy=lambda td: td.set("action", td["observation", "qpos"].clone()))

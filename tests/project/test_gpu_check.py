@@ -12,15 +12,17 @@ from tests.scripts import ROOT
 
 
 def test_gpu_check_runs_end_to_end_on_the_cpu_at_toy_size(tiny_dataset_root, tmp_path):
-    """Every stage of the GPU run at toy size: the speed table's three modes (the compiled one through dynamo's
-    graph capture), both rows trained and evaluated, and lockstep at G = 1 and at a G with a padded group."""
+    """Every stage of the GPU run at toy size: the speed table's three modes (the compiled one, MAE-ACT's row's,
+    through dynamo's graph capture), both rows trained and evaluated, and lockstep at G = 1 and at a G with a
+    padded group."""
     out = tmp_path / "check"
     cmd = [sys.executable, "-m", "scripts.gpu_check", "--device", "cpu", "--tiny", "--workers", "1",
            "--data-root", str(tiny_dataset_root), "--out", str(out)]  # fmt: skip
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
     done = subprocess.run(cmd, capture_output=True, text=True, timeout=600, env=env, cwd=ROOT)
     assert done.returncode == 0, done.stderr[-3000:]
-    assert "| act_separate_transfer_cube | bf16 + compile |" in done.stdout and "lockstep G = 4:" in done.stdout
+    assert "| act_separate_transfer_cube | bf16 |" in done.stdout and "lockstep G = 4:" in done.stdout
+    assert "| mae_act_ukh | bf16 + compile |" in done.stdout  # at toy size one row compiles (the graph capture)
     report = json.loads((out / "gpu_check.json").read_text())
     assert report["tiny"] is True and set(report["rows"]) == {"act_separate_transfer_cube", "mae_act_ukh"}
     assert set(report["lockstep_episodes_per_min"]) == {"1", "4"}

@@ -4,6 +4,7 @@ stop and the report."""
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import shutil
@@ -19,7 +20,7 @@ import yaml
 from maeact.cli import main as cli
 from maeact.data.collect import collect
 from maeact.study.executors import SlurmParameters, SubmititExecutor, sbatch_script
-from maeact.study.jobs import TIMING_NAME
+from maeact.study.jobs import STAGES, TIMING_NAME, run_stage
 from maeact.study.manifest import ManifestError, load_study
 from maeact.study.report import report_study
 from maeact.study.runner import run_study, runner_info
@@ -170,6 +171,15 @@ def _wait(condition, timeout: float, what: str) -> None:
         time.sleep(0.2)
 
 
+def _in_process(cmd: list[str], env: dict, log: Path) -> int:
+    """A stage's ``maeact`` command run in this process, its output into ``log`` (what ``run_stage`` spawns; a
+    reference run needs no interpreter of its own: the same seed trains the same run in any process)."""
+    assert cmd[1:3] == ["-m", "maeact.cli"] and env["OMP_NUM_THREADS"] == "1", cmd
+    log.parent.mkdir(parents=True, exist_ok=True)
+    with open(log, "a") as out, contextlib.redirect_stdout(out), contextlib.redirect_stderr(out):
+        return cli(cmd[3:])
+
+
 SELECTED_ONLY = {"report": {"episodes": 1, "seed_groups": 2, "max_steps": 30, "checkpoints": ["best_success"]}}
 """The killed study's reported protocol: the selected checkpoint only (one evaluation process a job, not two)."""
 
@@ -177,8 +187,8 @@ SELECTED_ONLY = {"report": {"episodes": 1, "seed_groups": 2, "max_steps": 30, "c
 @pytest.mark.slow
 def test_a_study_killed_half_way_redoes_nothing_and_reports_as_an_uninterrupted_one(tmp_path):
     """One training seed, one slot: act_cube/seed0 trains and is evaluated, then mae_act/seed0 trains and is killed
-    (SIGKILL to the runner), stopped (``maeact study stop``) and resumed; running stages side by side is
-    the failed-stage test's."""
+    (SIGKILL to the runner), stopped (``maeact study stop``) and resumed through submitit's local executor;
+    running stages side by side is the failed-stage test's."""
     study_dir = write_study(tmp_path / "a" / "study", protocol=SELECTED_ONLY, seeds=[0])
     study = load_study(study_dir)
     for task in ("transfer_cube", "insertion"):  # the data here, in this process (the runner collecting what is
@@ -211,7 +221,10 @@ def test_a_study_killed_half_way_redoes_nothing_and_reports_as_an_uninterrupted_
     _wait(lambda: runner_info(study) is None, 120, "the stopped jobs to end")
     assert "stopped" in study_status(study) or "2 of 2 jobs done" in study_status(study)
 
-    assert cli(["study", "run", str(study_dir)]) == 0
+    # resumed to its end through submitit's local executor (the Slurm path's job functions, pickled and run in
+    # submitit's processes)
+    executor = SubmititExecutor(tmp_path / "a" / "submitit", cluster="local", slots=1, study="tiny")
+    assert run_study(study, executor) == 0
     for key, mtime in done_before.items():  # finished jobs were not redone
         assert (study_dir / key / TIMING_NAME).stat().st_mtime_ns == mtime
     train_log = (Path(study.runs_root) / ".study" / "logs" / "mae_act_seed0.train.log").read_text()
@@ -219,13 +232,14 @@ def test_a_study_killed_half_way_redoes_nothing_and_reports_as_an_uninterrupted_
     assert "2 of 2 jobs done" in study_status(study)
     assert cli(["study", "run", str(study_dir)]) == 0  # a rerun of a finished study does nothing
 
-    # The killed job trained again from scratch, uninterrupted, through submitit's local executor
+    # The killed job trained again from scratch and evaluated, uninterrupted, its stages in this process
     data = {"state": {"root": str(tmp_path / "a" / "data"), "episodes": 2, "cameras": []}}
     twin_dir = write_study(tmp_path / "b" / "study", runs=str(tmp_path / "b" / "runs"), data=data,
                            protocol=SELECTED_ONLY, seeds=[0])  # fmt: skip
     twin = load_study(twin_dir)
-    executor = SubmititExecutor(tmp_path / "b" / "submitit", cluster="local", slots=1, study="tiny")
-    assert run_study(twin, executor, only=["mae_act"], seeds=[0]) == 0
+    twin_job = next(j for j in twin.jobs if j.key == killed.key)
+    for stage in STAGES:
+        run_stage(twin_job, stage, twin.config.protocol.report, tmp_path / "b" / "logs", spawn=_in_process)
     ours, theirs = _digests(study_dir), _digests(twin_dir)
     assert theirs and all(ours[k] == v for k, v in theirs.items())  # same episodes, bit for bit
 

@@ -936,7 +936,8 @@ def test_every_bad_input_is_one_clean_line(bad_inputs):
 def test_ddp_ranks_agree_on_a_cut_selection_rollout_redo(tiny_dataset_root, tmp_path):
     """Under torchrun rank 0 alone rolls out; a stop signal that cuts the resumed run's redo of a cut rollout
     must stop every rank (the other ranks would otherwise train on, their first gradient all-reduce waiting for
-    a rank that left). Two gloo processes: cut at step 4, the redo cut again, then the run ends as it should."""
+    a rank that left). Two gloo processes: cut at step 4, the redo cut again, then the run ends as it should,
+    with one data stream per rank and rank 0 alone logging (the DDP run's checks, with no launch of their own)."""
     out = tmp_path / "ddp"
     torchrun = [sys.executable, "-m", "torch.distributed.run", "--standalone", "--nproc_per_node", "2"]
     cmd = [*torchrun, "-m", "maeact.cli", "train", "recipe=mini/mae_act_ukh", *TRAIN, *ROLLOUTS,
@@ -969,8 +970,12 @@ def test_ddp_ranks_agree_on_a_cut_selection_rollout_redo(tiny_dataset_root, tmp_
         assert episodes_done() < 18 and not (out / "eval" / "step_4" / "eval.json").exists()
     done = subprocess.run([*cmd, "resume=true"], env=_env(), capture_output=True, text=True, timeout=180)
     assert done.returncode == 0, done.stderr[-3000:]
+    assert f"run folder: {out}" in done.stdout
     last = read_checkpoint(out / "last.pt")
     assert last["step"] == 8 and last["extra"]["pending_rollout"] is None and len(last["rng"]) == 2
+    assert not torch.equal(last["rng"][0]["sampler"], last["rng"][1]["sampler"])  # one data stream per rank
+    logged = (out / "metrics" / "scalars" / "train" / "total_loss.csv").read_text().splitlines()
+    assert [int(line.split(",")[0]) for line in logged] == list(range(1, 9))  # rank 0 alone, each step once
     for step in (4, 8):
         report = json.loads((out / "eval" / f"step_{step}" / "eval.json").read_text())
         assert len(report["episodes"]) == 18

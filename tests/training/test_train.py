@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import csv
 import os
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
@@ -23,8 +21,6 @@ from maeact.training.hooks import truncate_scalars
 from maeact.training.seeding import set_determinism
 from tests.conftest import TINY_MAE_ACT
 from tests.scripts import ROOT
-
-REPO = ROOT
 
 # The MAE-ACT U+K+H row (every loss term, the prototype, mixture queries, task heads) at toy size.
 TINY = [
@@ -316,23 +312,6 @@ def test_explicit_bf16_on_an_emulating_cpu_is_warned(native, monkeypatch, caplog
 def test_bad_precision_value_is_one_line():
     with pytest.raises(RecipeError, match=r"train\.amp must be true, false or auto, got 'maybe'"):
         load_recipe("mini/act_separate_transfer_cube", ["train.amp=maybe"])
-
-
-def test_ddp_two_gloo_processes(tiny_dataset_root, cache_dir, tmp_path):
-    out = tmp_path / "ddp"
-    args = [f"recipe={REPO / 'recipes' / 'mini' / 'mae_act_ukh.yaml'}", *TINY, f"data.root={tiny_dataset_root}"]
-    args += [f"data.cache_dir={cache_dir}", f"out={out}", "train.steps=4", "train.val_every=2", "train.ckpt_every=2"]
-    torchrun = [sys.executable, "-m", "torch.distributed.run", "--standalone", "--nproc_per_node", "2"]
-    env = {**os.environ, "OMP_NUM_THREADS": "1"}
-    done = subprocess.run(
-        [*torchrun, "-m", "maeact.cli", "train", *args], capture_output=True, text=True, env=env, timeout=90
-    )
-    assert done.returncode == 0, done.stderr[-3000:]
-    assert f"run folder: {out}" in done.stdout
-    ckpt = read_checkpoint(out / "last.pt")
-    assert ckpt["step"] == 4 and len(ckpt["rng"]) == 2
-    assert not torch.equal(ckpt["rng"][0]["sampler"], ckpt["rng"][1]["sampler"])  # one data stream per rank
-    assert [s for s, _ in scalars(out, "train/total_loss")] == [1, 2, 3, 4]  # rank 0 alone logs
 
 
 def _average_worker(rank: int, port: int, queue) -> None:

@@ -35,7 +35,7 @@ def test_precision_pairs_figure_and_tables_from_runs_of_two_training_seeds(tiny_
                     "model.observation=images",
                     *TINY_MODEL,
                     "train.steps=4",
-                    "train.eval_every=2",
+                    "train.eval_every=4",  # one selection rollout: a curve's point is enough to draw
                     "train.eval_episodes=1",
                     "train.eval_max_steps=4",
                     "train.val_every=2",
