@@ -19,8 +19,10 @@ def report_header(study: Study) -> str:
     ]).replace("\n\n\n\n", "\n\n")  # fmt: skip
 
 
-def report_study(study: Study) -> tuple[Path, ...]:
+def report_study(study: Study, figures: bool = True) -> tuple[Path, ...]:
+    """Write ``results.md`` and (unless ``figures`` is false: the tables alone) ``figures/``; the paths."""
     report = write_study_report(study.folder, layout=study.layout(), pairs=study.comparisons(),
-                                tables=study.folder / "results.md", figures=study.folder / "figures",
+                                tables=study.folder / "results.md",
+                                figures=study.folder / "figures" if figures else None,
                                 header=report_header(study))  # fmt: skip
     return report.written

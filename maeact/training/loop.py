@@ -3,7 +3,8 @@
 :func:`train` is the whole job. :func:`assemble` builds everything without training, so a benchmark (or a
 notebook) can drive the same Trainer and read its feed's timings. The run folder holds ``config.yaml`` (the
 resolved recipe), ``metrics/`` (torchrl ``CSVLogger`` files, one CSV per scalar: ``step,value``), ``last.pt``
-(resume point) and ``best.pt`` (lowest validation loss); with ``logger=wandb`` also an offline ``wandb/`` run.
+(resume point) and ``best.pt`` (lowest validation loss, weights only); with ``logger=wandb`` also an offline
+``wandb/`` run.
 """
 
 from __future__ import annotations
@@ -260,7 +261,8 @@ def _assemble(recipe: RecipeConfig, dist: DistContext, progress: bool) -> Traini
         dist=dist,
         loggers=loggers,
         amp=cfg.amp,
-        on_best=lambda: writer("best.pt"),
+        on_best=lambda: writer.snapshot(out / "best.pt") if dist.is_main else None,  # weights only: a third of
+        # an image row's full checkpoint (no optimiser moments), written at every improvement; last.pt resumes
         weights=ema.applied if ema is not None else contextlib.nullcontext,
     ).register(trainer)
     if dist.is_main and cfg.eval_every > 0:  # before last.pt, so a resume point knows the latest best success

@@ -249,7 +249,7 @@ def test_a_study_killed_half_way_redoes_nothing_and_reports_as_an_uninterrupted_
     shutil.rmtree(reference / killed.unit / f"seed{killed.seed}")
     shutil.copytree(twin_dir / killed.unit / f"seed{killed.seed}", reference / killed.unit / f"seed{killed.seed}")
     report_study(study)
-    report_study(load_study(reference))
+    report_study(load_study(reference), figures=False)  # its tables are what is compared
     assert _tables(study_dir) == _tables(reference)
     assert "| act_cube | mae_act |" in _tables(study_dir)  # the declared comparison
     assert (study_dir / "figures" / "curves.png").stat().st_size > 10_000

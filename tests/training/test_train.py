@@ -64,6 +64,7 @@ def test_loss_goes_down_and_run_folder_is_complete(tiny_dataset_root, cache_dir,
     last, best = read_checkpoint(out / "last.pt"), read_checkpoint(out / "best.pt")
     assert last["step"] == 50 and last["best_val_loss"] == pytest.approx(min(v for _, v in val))
     assert best["step"] == min(val, key=lambda sv: sv[1])[0]
+    assert last["optimizer"] is not None and best["optimizer"] is None and best["rng"] == []  # best: weights only
     assert not list(out.glob(".*.tmp"))  # atomic writes leave nothing behind
 
 
