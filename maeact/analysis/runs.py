@@ -2,7 +2,9 @@
 one training run, and a row is one unit (a multi-task recipe) or several one-task units shown together (the
 separate baseline). A study manifest names each row's units (``maeact.study``); without one, a one-task unit
 named after its task (``act_separate_<task>[_suffix]``) joins the row named without it, as the paper merges
-its separate ACT policies. ``<unit>/seed<k>/last/eval.json`` (the run's last.pt) is the row ``<row>@last``.
+its separate ACT policies. ``<unit>/seed<k>/last/eval.json`` (the run's last.pt) is the row ``<row>@last``, and
+``<unit>/seed<k>/oracle/eval.json`` (its selected checkpoint with the true task routing, ``--task-oracle``) the row
+``<row>@oracle``.
 """
 
 from __future__ import annotations
@@ -16,6 +18,9 @@ from pathlib import Path
 from maeact.analysis.metrics import load_metrics
 
 MODES = {"te": "w/ TE", "no_te": "w/o TE"}
+VARIANTS = {"": "", "@last": "last", "@oracle": "oracle"}
+"""Row-name suffix -> the subfolder of ``<unit>/seed<k>/`` holding that evaluation (the selected checkpoint's is
+the folder's own ``eval.json``)."""
 
 
 @dataclass
@@ -96,9 +101,9 @@ def _seed_folders(folder: Path, unit: str, seeds: Sequence[int] | None) -> list[
     return [p for p in runs if seeds is None or int(p.name.removeprefix("seed")) in seeds]
 
 
-def _load_run(run_dir: Path, report: dict, own: list[str], last: bool) -> Run:
+def _load_run(run_dir: Path, report: dict, own: list[str], variant: bool) -> Run:
     curves, episodes = {}, {}
-    metrics = {} if last else load_metrics(run_dir)  # an @last run has no curves: they are the selected run's
+    metrics = {} if variant else load_metrics(run_dir)  # an @last / @oracle run has no curves: the selected run's
     for task in own:
         curves[task] = metrics.get(f"eval/success_{task}", [])
         episodes[task] = dict(metrics.get(f"eval/episodes_{task}", []))
@@ -111,24 +116,25 @@ def _load_run(run_dir: Path, report: dict, own: list[str], last: bool) -> Run:
 
 def load_study(folder: Path, layout: Mapping[str, RowLayout] | None = None) -> dict[str, Row]:
     """The rows of a study folder: each row's ``<unit>/seed<k>/eval.json`` (the selected checkpoint), then, as
-    the rows ``<row>@last``, each ``<unit>/seed<k>/last/eval.json`` (the run's last.pt). ``layout`` (a
+    the rows ``<row>@last`` and ``<row>@oracle``, each ``<unit>/seed<k>/last/eval.json`` (the run's last.pt) and
+    ``oracle/eval.json`` (the selected checkpoint with ``--task-oracle``). ``layout`` (a
     manifest's rows) names each row's units; without it the rows come from the units' names. A row of several
     units takes from each the task it was trained on; a row of one unit every task it was evaluated on."""
     folder = Path(folder)
     layout = _legacy_layout(folder) if layout is None else layout
     rows: dict[str, Row] = {}
-    for last in (False, True):
+    for suffix, sub in VARIANTS.items():
         for name, spec in layout.items():
             for unit in spec.units:
                 for run_dir in _seed_folders(folder, unit, spec.seeds):
-                    report_path = run_dir / "last" / "eval.json" if last else run_dir / "eval.json"
+                    report_path = run_dir / sub / "eval.json"
                     if not report_path.is_file():
                         continue
                     report = json.loads(report_path.read_text())
                     evaluated, trained = list(report["summary"]), trained_tasks(report)
                     own = [t for t in trained if t in evaluated] if spec.merged else evaluated
-                    run = _load_run(run_dir, report, own, last)
-                    row = rows.setdefault(name + ("@last" if last else ""), Row(name + ("@last" if last else "")))
+                    run = _load_run(run_dir, report, own, bool(sub))
+                    row = rows.setdefault(name + suffix, Row(name + suffix))
                     for task in own:
                         row.runs.setdefault(task, []).append(run)
     _selected_at_the_end_is_last(rows)

@@ -281,9 +281,9 @@ def tradeoff_table(rows: dict[str, Row], tasks: list[str]) -> str:
                 continue
             success, joint = found
             line(name, mode, [success], "one per seed" if joint else "one per task and seed (the control)")
-            joint_rows += [success] if joint and not name.endswith("@last") else []  # @last: the same runs again
+            joint_rows += [success] if joint and "@" not in name else []  # @last, @oracle: the same runs again
         if len(joint_rows) > 1:
-            line("**every multi-task row, pooled** (not `@last`)", mode, joint_rows, "one per seed")
+            line("**every multi-task row, pooled** (not `@last` / `@oracle`)", mode, joint_rows, "one per seed")
     header = ["row", "mode", "seeds", "runs", "std of the mean over tasks between seeds",
               "if the tasks were independent", "R", "P(R' <= R) / P(R' >= R)"]  # fmt: skip
     return markdown_table(header, lines) if lines else ""

@@ -5,7 +5,8 @@ copied into the study folder). Each stage is a process of its own, so a job stop
 
 A job's results (``<study>/<unit>/seed<k>/``) are the ``eval.json`` of the first reported checkpoint (every
 episode, its protocol and summary: ``maeact study report`` makes the tables), ``last/eval.json`` for last.pt where
-it is another step, the run's ``config.yaml``, ONE ``metrics.csv`` and ``timing.json``, written last: a job is
+it is another step, ``oracle/eval.json`` for a ``task_oracle`` row (that checkpoint with ``--task-oracle``), the
+run's ``config.yaml``, ONE ``metrics.csv`` and ``timing.json``, written last: a job is
 done exactly when its ``timing.json`` exists.
 """
 
@@ -140,12 +141,12 @@ def _add_clock(run: Path, key: str, seconds: float) -> None:
 
 
 def _evaluate(job: Job, ckpt: Path, out: Path, te: str, protocol: ReportSpec, logs: Path, spawn: Spawn,
-              stage: str) -> None:  # fmt: skip
+              stage: str, *extra: str) -> None:  # fmt: skip
     if _newer(out / "eval.json", ckpt):
         return
     cmd = _maeact("eval", "--ckpt", str(ckpt), "--episodes", str(protocol.episodes), "--seeds",
                   str(protocol.seed_groups), "--temporal-ensemble", te, "--workers", str(protocol.workers),
-                  "--out", str(out))  # fmt: skip
+                  "--out", str(out), *extra)  # fmt: skip
     cmd += ["--max-steps", str(protocol.max_steps)] if protocol.max_steps else []
     cmd += ["--group", str(protocol.group)]
     _add_clock(Path(job.run_dir), f"{stage}_s", _run(job, stage, cmd, logs, spawn))
@@ -170,9 +171,14 @@ def evaluate_stage(job: Job, protocol: ReportSpec, logs: Path, spawn: Spawn = sp
     if last_too:
         _evaluate(job, run / "last.pt", run / "eval_last", protocol.last_temporal_ensemble, protocol, logs, spawn,
                   "eval_last")  # fmt: skip
+    if job.task_oracle:  # the same checkpoint and episodes, the true task routing the decoder
+        _evaluate(job, first, run / "eval_oracle", protocol.temporal_ensemble, protocol, logs, spawn, "eval_oracle",
+                  "--task-oracle")  # fmt: skip
     _copy_atomic(run / "eval" / "eval.json", dest / "eval.json")
     if last_too:
         _copy_atomic(run / "eval_last" / "eval.json", dest / "last" / "eval.json")
+    if job.task_oracle:
+        _copy_atomic(run / "eval_oracle" / "eval.json", dest / "oracle" / "eval.json")
     _copy_atomic(run / "config.yaml", dest / "config.yaml")
     write_metrics_file(run, dest)
     write_timing(job, protocol, dest, command, selected, final)
@@ -190,6 +196,7 @@ def write_timing(job: Job, protocol: ReportSpec, dest: Path, command: str, selec
         "train_clock": "run" if wall else "unknown",
         "eval_s": round(clock.get("eval_s", 0.0)),
         "eval_last_s": round(clock["eval_last_s"]) if "eval_last_s" in clock else None,
+        "eval_oracle_s": round(clock["eval_oracle_s"]) if "eval_oracle_s" in clock else None,
         "eval_workers": protocol.workers,
         "threads": job.threads,
         "precision": job.precision,

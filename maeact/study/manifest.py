@@ -68,6 +68,10 @@ class RowSpec:
     group: int | None = None
     """Lockstep group of this row's reported evaluation (null: the protocol's); a row that differs only in G is
     how a study measures what G costs or saves (studies/lockstep-timing)."""
+    task_oracle: bool = False
+    """Also evaluate the first reported checkpoint with the true task routing its expert queries and heads
+    (``maeact eval --task-oracle``; policies whose decoder the task routes): the row ``<row>@oracle``, whose gap
+    to the row is what task identification costs."""
     label: str = ""
 
 
@@ -129,7 +133,8 @@ class ManifestConfig:
     protocol: ProtocolSpec = field(default_factory=ProtocolSpec)
     jobs: JobsSpec = field(default_factory=JobsSpec)
     comparisons: list[list[str]] = field(default_factory=list)
-    """Row pairs [a, b]: b - a per task and mode with the two-level bootstrap (``<row>@last``: its last.pt)."""
+    """Row pairs [a, b]: b - a per task and mode with the two-level bootstrap (``<row>@last``: its last.pt;
+    ``<row>@oracle``: its task-oracle evaluation)."""
 
 
 @dataclass(frozen=True)
@@ -155,6 +160,8 @@ class Job:
     """The recipe's tasks (empty when the manifest was read without loading its recipes)."""
     group: int | None = None
     """The row's own lockstep group for its reported evaluation (null: the protocol's)."""
+    task_oracle: bool = False
+    """Also evaluate the first reported checkpoint with ``--task-oracle`` (into ``oracle/``)."""
 
     @property
     def key(self) -> str:
@@ -273,9 +280,13 @@ def _row_jobs(study: Path, cfg: ManifestConfig, name: str, row: RowSpec, runs_ro
     for recipe_name in [row.recipe] if row.recipe else row.parts:
         try:
             path = resolve_recipe_path(recipe_name, study)
-            tasks = tuple(load_recipe(path, list(overrides)).data.tasks) if check else ()
+            recipe = load_recipe(path, list(overrides)) if check else None
         except RecipeError as e:
             raise ManifestError(f"rows.{name}: {e}") from None
+        tasks = tuple(recipe.data.tasks) if recipe is not None else ()
+        if row.task_oracle and recipe is not None and not recipe.model.reads_task:
+            raise ManifestError(f"rows.{name}.task_oracle: {recipe_name} routes nothing by the task "
+                                "(positional queries, one shared head): the oracle would change nothing")  # fmt: skip
         if row.parts and check and len(tasks) != 1:
             raise ManifestError(f"rows.{name}.parts: {recipe_name} trains {len(tasks)} tasks; a part is a one-task "
                                 "recipe (use 'recipe' for a multi-task row)")  # fmt: skip
@@ -284,7 +295,7 @@ def _row_jobs(study: Path, cfg: ManifestConfig, name: str, row: RowSpec, runs_ro
             folder = f"{unit}/seed{seed}"
             jobs.append(Job(name, unit, int(seed), str(path), recipe_name, overrides, str(runs_root / folder),
                             str(study / folder), dataset, cfg.jobs.threads, precision, checkpoints, tasks,
-                            row.group))  # fmt: skip
+                            row.group, row.task_oracle))  # fmt: skip
     return jobs
 
 
@@ -320,6 +331,7 @@ def load_study(folder_or_file: str | Path, check_recipes: bool = True) -> Study:
             raise ManifestError(f"rows {seen[job.key]} and {job.row} both write {job.key}; give one another name")
         seen[job.key] = job.row
     names = set(cfg.rows) | {f"{n}@last" for n in cfg.rows}
+    names |= {f"{n}@oracle" for n, row in cfg.rows.items() if row.task_oracle}
     for pair in cfg.comparisons:
         if len(pair) != 2:
             raise ManifestError(f"a comparison is a pair [a, b], got {list(pair)}")

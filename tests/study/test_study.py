@@ -105,6 +105,10 @@ def test_bad_manifests_are_one_line_errors_that_name_the_fix(tmp_path):
     assert "train.eval_group must be >= 1" in bad(
         tmp_path, rows={"x": {"recipe": "mini/mae_act_ukh", "overrides": ["train.eval_group=0"]}}, comparisons=[]
     )
+    unrouted = {"x": {"recipe": "mini/act_unified", "task_oracle": True}}
+    assert "rows.x.task_oracle: mini/act_unified routes nothing by the task" in bad(tmp_path, rows=unrouted,
+                                                                                   comparisons=[])  # fmt: skip
+    assert "'act_cube@oracle' is no row" in bad(tmp_path, comparisons=[["act_cube", "act_cube@oracle"]])
 
 
 def test_the_cli_reports_a_missing_study_in_one_line(tmp_path, capsys):
@@ -253,6 +257,29 @@ def test_a_study_killed_half_way_redoes_nothing_and_reports_as_an_uninterrupted_
     assert _tables(study_dir) == _tables(reference)
     assert "| act_cube | mae_act |" in _tables(study_dir)  # the declared comparison
     assert (study_dir / "figures" / "curves.png").stat().st_size > 10_000
+
+
+@pytest.mark.simulation
+def test_a_task_oracle_row_reports_its_oracle_evaluation_as_a_row(tiny_dataset_root, tmp_path):
+    """``task_oracle: true``: the evaluate stage also plays the selected checkpoint with ``--task-oracle`` (the
+    same episodes, the true task routing the decoder), the results hold ``oracle/eval.json`` and its time, and
+    the report has the row ``<row>@oracle``, comparable with the row. The stages run in this process."""
+    rows = {"mae_act": {"recipe": "mini/mae_act_ukh", "overrides": [*TINY, "train.eval_every=3"], "task_oracle": True}}
+    data = {"state": {"root": str(tiny_dataset_root), "episodes": 2, "cameras": []}}
+    study = load_study(write_study(tmp_path / "study", rows=rows, data=data, seeds=[0], protocol=SELECTED_ONLY,
+                                   comparisons=[["mae_act", "mae_act@oracle"]]))  # fmt: skip
+    job = study.jobs[0]
+    for stage in STAGES:
+        run_stage(job, stage, study.config.protocol.report, tmp_path / "logs", spawn=_in_process)
+    results = Path(job.result_dir)
+    own, oracle = (json.loads((results / sub / "eval.json").read_text()) for sub in ("", "oracle"))
+    assert oracle["protocol"]["task_oracle"] is True and not own["protocol"].get("task_oracle")
+    same = ("task", "seed", "episode", "temporal_ensemble")
+    assert [[e[k] for k in same] for e in oracle["episodes"]] == [[e[k] for k in same] for e in own["episodes"]]
+    assert json.loads((results / TIMING_NAME).read_text())["eval_oracle_s"] is not None
+    report_study(study, figures=False)
+    tables = _tables(study.folder)
+    assert "| mae_act@oracle |" in tables and "| mae_act | mae_act@oracle |" in tables
 
 
 def test_a_second_runner_is_refused_in_one_line(tmp_path):
