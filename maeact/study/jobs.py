@@ -172,8 +172,8 @@ def evaluate_stage(job: Job, protocol: ReportSpec, logs: Path, spawn: Spawn = sp
         _evaluate(job, run / "last.pt", run / "eval_last", protocol.last_temporal_ensemble, protocol, logs, spawn,
                   "eval_last")  # fmt: skip
     if job.task_oracle:  # the same checkpoint and episodes, the true task routing the decoder
-        _evaluate(job, first, run / "eval_oracle", protocol.temporal_ensemble, protocol, logs, spawn, "eval_oracle",
-                  "--task-oracle")  # fmt: skip
+        _evaluate(job, first, run / "eval_oracle", protocol.oracle_temporal_ensemble, protocol, logs, spawn,
+                  "eval_oracle", "--task-oracle")  # fmt: skip
     _copy_atomic(run / "eval" / "eval.json", dest / "eval.json")
     if last_too:
         _copy_atomic(run / "eval_last" / "eval.json", dest / "last" / "eval.json")

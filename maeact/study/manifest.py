@@ -95,6 +95,8 @@ class ReportSpec:
     seed_groups: int = 2
     temporal_ensemble: str = "both"
     last_temporal_ensemble: str = "on"
+    oracle_temporal_ensemble: str = "on"
+    """Modes of a ``task_oracle`` row's oracle evaluation (with TE: the mode the rows are compared in)."""
     workers: int = 1
     max_steps: int | None = None
     """Episode length (null: the task's 400 steps; shorter only for a smoke study)."""
@@ -311,6 +313,7 @@ def load_study(folder_or_file: str | Path, check_recipes: bool = True) -> Study:
     report = cfg.protocol.report
     _choice(report.temporal_ensemble, TE_MODES, "protocol.report.temporal_ensemble")
     _choice(report.last_temporal_ensemble, TE_MODES, "protocol.report.last_temporal_ensemble")
+    _choice(report.oracle_temporal_ensemble, TE_MODES, "protocol.report.oracle_temporal_ensemble")
     for key, low in (("episodes", 1), ("seed_groups", 1), ("workers", 1), ("group", 1)):
         if getattr(report, key) < low:
             raise ManifestError(f"protocol.report.{key} must be >= {low}, got {getattr(report, key)}")

@@ -274,8 +274,9 @@ def test_a_task_oracle_row_reports_its_oracle_evaluation_as_a_row(tiny_dataset_r
     results = Path(job.result_dir)
     own, oracle = (json.loads((results / sub / "eval.json").read_text()) for sub in ("", "oracle"))
     assert oracle["protocol"]["task_oracle"] is True and not own["protocol"].get("task_oracle")
-    same = ("task", "seed", "episode", "temporal_ensemble")
-    assert [[e[k] for k in same] for e in oracle["episodes"]] == [[e[k] for k in same] for e in own["episodes"]]
+    same = ("task", "seed", "episode", "temporal_ensemble")  # with TE only (the protocol's oracle modes)
+    with_te = [[e[k] for k in same] for e in own["episodes"] if e["temporal_ensemble"]]
+    assert [[e[k] for k in same] for e in oracle["episodes"]] == with_te and with_te
     assert json.loads((results / TIMING_NAME).read_text())["eval_oracle_s"] is not None
     report_study(study, figures=False)
     tables = _tables(study.folder)
