@@ -101,9 +101,9 @@ def _seed_folders(folder: Path, unit: str, seeds: Sequence[int] | None) -> list[
     return [p for p in runs if seeds is None or int(p.name.removeprefix("seed")) in seeds]
 
 
-def _load_run(run_dir: Path, report: dict, own: list[str], variant: bool) -> Run:
+def _load_run(run_dir: Path, report: dict, own: list[str], with_curves: bool) -> Run:
     curves, episodes = {}, {}
-    metrics = {} if variant else load_metrics(run_dir)  # an @last / @oracle run has no curves: the selected run's
+    metrics = load_metrics(run_dir) if with_curves else {}  # an @last / @oracle run's curves are the selected run's
     for task in own:
         curves[task] = metrics.get(f"eval/success_{task}", [])
         episodes[task] = dict(metrics.get(f"eval/episodes_{task}", []))
@@ -133,7 +133,7 @@ def load_study(folder: Path, layout: Mapping[str, RowLayout] | None = None) -> d
                     report = json.loads(report_path.read_text())
                     evaluated, trained = list(report["summary"]), trained_tasks(report)
                     own = [t for t in trained if t in evaluated] if spec.merged else evaluated
-                    run = _load_run(run_dir, report, own, bool(sub))
+                    run = _load_run(run_dir, report, own, with_curves=not sub)
                     row = rows.setdefault(name + suffix, Row(name + suffix))
                     for task in own:
                         row.runs.setdefault(task, []).append(run)

@@ -7,7 +7,7 @@ A job's results (``<study>/<unit>/seed<k>/``) are the ``eval.json`` of the first
 episode, its protocol and summary: ``maeact study report`` makes the tables), ``last/eval.json`` for last.pt where
 it is another step, ``oracle/eval.json`` for a ``task_oracle`` row (that checkpoint with ``--task-oracle``), the
 run's ``config.yaml``, ONE ``metrics.csv`` and ``timing.json``, written last: a job is
-done exactly when its ``timing.json`` exists.
+done exactly when its ``timing.json`` exists (and a ``task_oracle`` row's ``oracle/eval.json``).
 """
 
 from __future__ import annotations
@@ -50,7 +50,10 @@ class StageStopped(RuntimeError):
 
 
 def is_done(job: Job) -> bool:
-    return (Path(job.result_dir) / TIMING_NAME).is_file()
+    """Its timing record exists (written last), and a ``task_oracle`` row's oracle evaluation too (a row given
+    ``task_oracle`` after its jobs ran gets the oracle evaluation on the next ``maeact study run``)."""
+    dest = Path(job.result_dir)
+    return (dest / TIMING_NAME).is_file() and (not job.task_oracle or (dest / "oracle" / "eval.json").is_file())
 
 
 def die_with_parent() -> None:  # pragma: no cover - runs in the child between fork and exec

@@ -20,7 +20,7 @@ import yaml
 from maeact.cli import main as cli
 from maeact.data.collect import collect
 from maeact.study.executors import SlurmParameters, SubmititExecutor, sbatch_script
-from maeact.study.jobs import STAGES, TIMING_NAME, run_stage
+from maeact.study.jobs import STAGES, TIMING_NAME, is_done, run_stage
 from maeact.study.manifest import ManifestError, load_study
 from maeact.study.report import report_study
 from maeact.study.runner import run_study, runner_info
@@ -281,6 +281,9 @@ def test_a_task_oracle_row_reports_its_oracle_evaluation_as_a_row(tiny_dataset_r
     report_study(study, figures=False)
     tables = _tables(study.folder)
     assert "| mae_act@oracle |" in tables and "| mae_act | mae_act@oracle |" in tables
+    assert is_done(job)
+    (results / "oracle" / "eval.json").unlink()  # as if task_oracle had been added after the job ran
+    assert not is_done(job)  # the next `maeact study run` plays the oracle evaluation
 
 
 def test_a_second_runner_is_refused_in_one_line(tmp_path):
