@@ -124,7 +124,12 @@ def train_stage(job: Job, logs: Path, spawn: Spawn = spawn_process) -> None:
     resume = "true" if (run / "last.pt").is_file() else "false"
     cmd = _maeact("train", f"recipe={job.recipe}", f"out={run}", f"train.seed={job.seed}", f"resume={resume}",
                   *job.overrides)  # fmt: skip
-    _run(job, "train", cmd, logs, spawn)
+    t0 = time.time()
+    try:
+        _run(job, "train", cmd, logs, spawn)
+    finally:  # a stopped launch's time counts too: the stage's wall time over every launch
+        if run.is_dir():
+            _add_clock(run, "train_stage_s", time.time() - t0)
 
 
 def _newer(report: Path, ckpt: Path) -> bool:
@@ -197,6 +202,7 @@ def write_timing(job: Job, protocol: ReportSpec, dest: Path, command: str, selec
         "overrides": list(job.overrides),
         "train_s": round(wall[-1][1]) if wall else None,
         "train_clock": "run" if wall else "unknown",
+        "train_stage_s": round(clock["train_stage_s"]) if "train_stage_s" in clock else None,
         "eval_s": round(clock.get("eval_s", 0.0)),
         "eval_last_s": round(clock["eval_last_s"]) if "eval_last_s" in clock else None,
         "eval_oracle_s": round(clock["eval_oracle_s"]) if "eval_oracle_s" in clock else None,

@@ -277,7 +277,9 @@ def test_a_task_oracle_row_reports_its_oracle_evaluation_as_a_row(tiny_dataset_r
     same = ("task", "seed", "episode", "temporal_ensemble")  # with TE only (the protocol's oracle modes)
     with_te = [[e[k] for k in same] for e in own["episodes"] if e["temporal_ensemble"]]
     assert [[e[k] for k in same] for e in oracle["episodes"]] == with_te and with_te
-    assert json.loads((results / TIMING_NAME).read_text())["eval_oracle_s"] is not None
+    timing = json.loads((results / TIMING_NAME).read_text())
+    assert timing["eval_oracle_s"] is not None
+    assert timing["train_stage_s"] >= timing["train_s"]  # the launches' wall: start-up and the last rollout too
     report_study(study, figures=False)
     tables = _tables(study.folder)
     assert "| mae_act@oracle |" in tables and "| mae_act | mae_act@oracle |" in tables
