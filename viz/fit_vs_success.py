@@ -35,7 +35,7 @@ import numpy as np
 
 from maeact.analysis.metrics import curve as read_metric
 from maeact.analysis.ranks import spearman
-from maeact.analysis.runs import MODES, Row, Run, load_study
+from maeact.analysis.runs import MODES, Row, Run, is_variant, load_study
 from maeact.analysis.study_tables import seed_by_task
 from maeact.analysis.task_style import registry_order, task_label
 
@@ -90,7 +90,7 @@ def study_tasks(rows: dict[str, Row]) -> list[str]:
 
 def separate_rows(rows: dict[str, Row], tasks: list[str]) -> list[str]:
     """The rows of one-task runs that cover every task (merged separate rows: candidates for the control)."""
-    return [n for n, row in rows.items() if "@" not in n and set(row.runs) >= set(tasks)
+    return [n for n, row in rows.items() if not is_variant(n) and set(row.runs) >= set(tasks)
             and all(len(r.summary) == 1 for runs in row.runs.values() for r in runs)]  # fmt: skip
 
 
@@ -142,7 +142,7 @@ def gap_to_separate(folder: Path, mode: str = "te", control: str | None = None, 
     cells, fit_gap, success_gap = [], [], []
     separate = set(separate_rows(rows, tasks)) | {name}  # the control, and other separate rows: not multi-task
     for row_name, row in rows.items():
-        means = None if row_name in separate or "@" in row_name else _row_means(row, tasks, mode, at)
+        means = None if row_name in separate or is_variant(row_name) else _row_means(row, tasks, mode, at)
         if means is None:  # the control or another separate row, @last / @oracle, or a task without a run
             continue
         l1s, successes, seeds = means
@@ -253,7 +253,7 @@ def fit_ratio_curves(
     ratios = {
         row_name: _ratios(row, rows[name], tasks, split)
         for row_name, row in rows.items()
-        if row_name not in separate and "@" not in row_name and set(row.runs) >= set(tasks)
+        if row_name not in separate and not is_variant(row_name) and set(row.runs) >= set(tasks)
     }
     return {"control": name, "tasks": tasks, "split": split, "ratios": ratios}
 

@@ -23,6 +23,11 @@ VARIANTS = {"": "", "@last": "last", "@oracle": "oracle"}
 the folder's own ``eval.json``)."""
 
 
+def is_variant(row_name: str) -> bool:
+    """``<row>@last`` / ``<row>@oracle``: another evaluation of a row's runs, not runs of their own."""
+    return "@" in row_name
+
+
 @dataclass
 class Run:
     """One training run (row x seed): its reported evaluation and its selection curves."""

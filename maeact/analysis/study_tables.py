@@ -13,7 +13,7 @@ import numpy as np
 
 from maeact.analysis.bootstrap import Difference, Tasks, difference, mean_difference
 from maeact.analysis.intervals import wilson_text
-from maeact.analysis.runs import MODES, Row, Run
+from maeact.analysis.runs import MODES, Row, Run, is_variant
 from maeact.analysis.tables import markdown_table
 from maeact.analysis.task_style import task_label
 from maeact.analysis.tradeoff import tradeoff
@@ -281,7 +281,7 @@ def tradeoff_table(rows: dict[str, Row], tasks: list[str]) -> str:
                 continue
             success, joint = found
             line(name, mode, [success], "one per seed" if joint else "one per task and seed (the control)")
-            joint_rows += [success] if joint and "@" not in name else []  # @last, @oracle: the same runs again
+            joint_rows += [success] if joint and not is_variant(name) else []  # @last, @oracle: the same runs again
         if len(joint_rows) > 1:
             line("**every multi-task row, pooled** (not `@last` / `@oracle`)", mode, joint_rows, "one per seed")
     header = ["row", "mode", "seeds", "runs", "std of the mean over tasks between seeds",

@@ -175,18 +175,16 @@ def evaluate_stage(job: Job, protocol: ReportSpec, logs: Path, spawn: Spawn = sp
     _evaluate(job, first, run / "eval", protocol.temporal_ensemble, protocol, logs, spawn, "eval")
     selected = json.loads((run / "eval" / "eval.json").read_text()).get("checkpoint_step")
     final = OmegaConf.load(run / "config.yaml").train.steps
-    last_too = "last" in job.checkpoints[1:] and selected != final
-    if last_too:
-        _evaluate(job, run / "last.pt", run / "eval_last", protocol.last_temporal_ensemble, protocol, logs, spawn,
-                  "eval_last")  # fmt: skip
+    more = []  # (result subfolder, checkpoint, modes, flags): evaluated into eval_<sub>/, copied to <sub>/
+    if "last" in job.checkpoints[1:] and selected != final:
+        more.append(("last", run / "last.pt", protocol.last_temporal_ensemble, ()))
     if job.task_oracle:  # the same checkpoint and episodes, the true task routing the decoder
-        _evaluate(job, first, run / "eval_oracle", protocol.oracle_temporal_ensemble, protocol, logs, spawn,
-                  "eval_oracle", "--task-oracle")  # fmt: skip
+        more.append(("oracle", first, protocol.oracle_temporal_ensemble, ("--task-oracle",)))
+    for sub, ckpt, te, flags in more:
+        _evaluate(job, ckpt, run / f"eval_{sub}", te, protocol, logs, spawn, f"eval_{sub}", *flags)
     _copy_atomic(run / "eval" / "eval.json", dest / "eval.json")
-    if last_too:
-        _copy_atomic(run / "eval_last" / "eval.json", dest / "last" / "eval.json")
-    if job.task_oracle:
-        _copy_atomic(run / "eval_oracle" / "eval.json", dest / "oracle" / "eval.json")
+    for sub, *_ in more:
+        _copy_atomic(run / f"eval_{sub}" / "eval.json", dest / sub / "eval.json")
     _copy_atomic(run / "config.yaml", dest / "config.yaml")
     write_metrics_file(run, dest)
     write_timing(job, protocol, dest, command, selected, final)
