@@ -106,15 +106,13 @@ def log_path(job: Job, stage: str, logs: Path) -> Path:
     return logs / f"{job.unit}_seed{job.seed}.{stage}.log"
 
 
-def _run(job: Job, stage: str, cmd: list[str], logs: Path, spawn: Spawn) -> float:
-    t0 = time.time()
+def _run(job: Job, stage: str, cmd: list[str], logs: Path, spawn: Spawn) -> None:
     log = log_path(job, stage, logs)
     code = spawn(cmd, _env(job), log)
     if code in STOP_CODES:
         raise StageStopped(f"{job.key}: {stage} stopped by a signal (status {code}); a rerun resumes it")
     if code != 0:
         raise StageFailed(job, stage, code, log)
-    return time.time() - t0
 
 
 def train_stage(job: Job, logs: Path, spawn: Spawn = spawn_process) -> None:
@@ -157,7 +155,11 @@ def _evaluate(job: Job, ckpt: Path, out: Path, te: str, protocol: ReportSpec, lo
                   "--out", str(out), *extra)  # fmt: skip
     cmd += ["--max-steps", str(protocol.max_steps)] if protocol.max_steps else []
     cmd += ["--group", str(protocol.group)]
-    _add_clock(Path(job.run_dir), f"{stage}_s", _run(job, stage, cmd, logs, spawn))
+    t0 = time.time()
+    try:
+        _run(job, stage, cmd, logs, spawn)
+    finally:  # a stopped launch's episodes are journalled and not replayed: its time counts too
+        _add_clock(Path(job.run_dir), f"{stage}_s", time.time() - t0)
 
 
 def _copy_atomic(src: Path, dest: Path) -> None:

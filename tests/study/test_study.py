@@ -20,7 +20,7 @@ import yaml
 from maeact.cli import main as cli
 from maeact.data.collect import collect
 from maeact.study.executors import SlurmParameters, SubmititExecutor, sbatch_script
-from maeact.study.jobs import STAGES, TIMING_NAME, is_done, run_stage
+from maeact.study.jobs import STAGES, TIMING_NAME, StageStopped, evaluate_stage, is_done, run_stage
 from maeact.study.manifest import ManifestError, load_study
 from maeact.study.report import report_study
 from maeact.study.runner import run_study, runner_info
@@ -286,6 +286,25 @@ def test_a_task_oracle_row_reports_its_oracle_evaluation_as_a_row(tiny_dataset_r
     assert is_done(job)
     (results / "oracle" / "eval.json").unlink()  # as if task_oracle had been added after the job ran
     assert not is_done(job)  # the next `maeact study run` plays the oracle evaluation
+
+
+def test_a_stopped_evaluation_launch_counts_in_the_jobs_evaluation_time(tmp_path):
+    """A stopped launch's episodes are journalled and not played again, so its time is part of ``eval_s`` (as a
+    stopped training launch's is of ``train_stage_s``)."""
+    study = load_study(write_study(tmp_path / "study", protocol=SELECTED_ONLY, seeds=[0]))
+    job = study.jobs[0]
+    run = Path(job.run_dir)
+    run.mkdir(parents=True)
+    (run / f"{job.checkpoints[0]}.pt").touch()  # the stage checks it exists; the stopped launch never reads it
+
+    def stopped_after_a_while(cmd: list[str], env: dict, log: Path) -> int:
+        time.sleep(0.3)
+        return 128 + signal.SIGTERM
+
+    for _ in range(2):
+        with pytest.raises(StageStopped):
+            evaluate_stage(job, study.config.protocol.report, tmp_path / "logs", spawn=stopped_after_a_while)
+    assert json.loads((run / ".study_clock.json").read_text())["eval_s"] >= 0.6
 
 
 def test_a_second_runner_is_refused_in_one_line(tmp_path):
