@@ -21,7 +21,7 @@ from maeact.data.atomic import write_json
 from maeact.evaluation.journal import EpisodeJournal, exclusive_folder, job_key
 from maeact.evaluation.lockstep import play_group
 from maeact.evaluation.plan import EpisodeGroup, plan_groups, plan_jobs, shard_groups
-from maeact.evaluation.protocol import EvalProtocol, inference_settings, oracle_check
+from maeact.evaluation.protocol import EvalProtocol, device_type, inference_settings, oracle_check
 from maeact.evaluation.report import build_report, checkpoint_hash, report_markdown
 from maeact.evaluation.rollout import EpisodeResult, worker_init
 from maeact.pool import imap_polling, spawn_pool
@@ -79,13 +79,14 @@ def evaluate(
     groups = shard_groups(plan_groups(jobs, protocol.group), shard)
     sha = checkpoint_hash(ckpt)
     with exclusive_folder(out):  # one evaluation writes into it at a time (its journal)
-        journal = EpisodeJournal(out, sha, protocol.digest(), protocol.group)
+        journal = EpisodeJournal(out, sha, protocol.digest(device), protocol.group)
         results, kept = run_groups(groups, journal, resume=resume, workers=workers, progress=progress, stop=stop,
                                    device=device)  # fmt: skip
         recorded = [r for r in results if r.frames is not None]
         if on_recorded is not None:  # the recording is the caller's
             results = [dataclasses.replace(r, frames=None) for r in results]
-        report = write_report(out, ckpt, payload, recipe, protocol, results, sha, shard=shard, resumed=kept)
+        report = write_report(out, ckpt, payload, recipe, protocol, results, sha, shard=shard, resumed=kept,
+                              device=device)  # fmt: skip
         journal.close(remove=True)
     if on_recorded is not None and recorded:
         on_recorded(recorded)
@@ -143,10 +144,11 @@ def run_groups(
 
 def write_report(
     out: Path, ckpt: str, payload: dict, recipe, protocol: EvalProtocol, results: list[EpisodeResult], sha: str, *,
-    shard: tuple[int, int] | None = None, resumed: int = 0,
+    shard: tuple[int, int] | None = None, resumed: int = 0, device: str = "cpu",
 ) -> dict:  # fmt: skip
     """The report of a finished evaluation, written as ``eval.json`` and ``table.md`` (and ``rollouts.rrd`` of the
-    recorded episodes): the protocol (with its hash and group size) and the episodes."""
+    recorded episodes): the protocol (with its hash, group size and, off the CPU, the policy's device) and the
+    episodes."""
     tasks, modes = list(protocol.tasks or ()), list(protocol.modes)
     report = build_report(ckpt, payload, recipe, tasks, modes, protocol.seed_list, protocol.episodes, results,
                           protocol.max_steps, sha)  # fmt: skip
@@ -159,7 +161,8 @@ def write_report(
         "execute_steps": protocol.execute_steps or recipe.model.chunk_size,
         **({"task_oracle": True} if protocol.task_oracle else {}),  # reports without the diagnostic stay as they were
         "group": protocol.group,
-        "hash": protocol.digest(),
+        **({"device": device_type(device)} if device_type(device) != "cpu" else {}),  # CPU reports as they were
+        "hash": protocol.digest(device),
     }
     if shard is not None:
         report["shard"] = list(shard)

@@ -119,10 +119,20 @@ class EvalProtocol:
         fast = inference_settings(recipe, self.amp, self.channels_last)
         return dataclasses.replace(self, tasks=tasks, **fast)
 
-    def digest(self) -> str:
-        """sha1 of the protocol's fields (after :meth:`resolved`: equal digests = the same episodes)."""
-        text = json.dumps(dataclasses.asdict(self), sort_keys=True)
+    def digest(self, device: str = "cpu") -> str:
+        """sha1 of the protocol's fields (after :meth:`resolved`: equal digests = the same episodes) and, off the
+        CPU, of the policy's device type: floating-point sums differ between devices, so a journal or a shard of
+        another device is not merged into this one's report (a CPU digest is the same as before devices counted)."""
+        fields = dataclasses.asdict(self)
+        if (kind := device_type(device)) != "cpu":
+            fields["device"] = kind
+        text = json.dumps(fields, sort_keys=True)
         return hashlib.sha1(text.encode()).hexdigest()
+
+
+def device_type(device: str) -> str:
+    """``"cuda:1"`` -> ``"cuda"``: which kind of device a policy ran on (torch-free, for the protocol's digest)."""
+    return str(device).split(":", 1)[0]
 
 
 def oracle_check(recipe, tasks) -> None:

@@ -501,6 +501,12 @@ def test_lockstep_g1_plays_the_batch_1_episodes_and_groups_resume_whole(untraine
     assert "resumed_episodes" not in other_g  # ... is not resumed at G = 3
     # A member of a lockstep group is re-run in its group, so recorded as the same trajectory.
     assert record_episode(untrained_ckpt, whole["episodes"][2], tmp_path / "one.rrd", protocol).is_file()
+    # The policy's device counts as G does (its floating-point sums); a CPU digest is the one of the reports and
+    # journals written before the device counted, so none of them is orphaned.
+    resolved = protocol.resolved(recipe)
+    before = hashlib.sha1(json.dumps(dataclasses.asdict(resolved), sort_keys=True).encode()).hexdigest()
+    assert whole["protocol"]["hash"] == resolved.digest() == resolved.digest("cpu") == before
+    assert resolved.digest("cuda:1") == resolved.digest("cuda") != before and "device" not in whole["protocol"]
     with pytest.raises(ValueError, match="--group must be a whole number >= 1"):
         EvalProtocol(group=0)
     with pytest.raises(TypeError, match="unknown evaluation protocol setting 'episode'"):
