@@ -1,8 +1,8 @@
 """``maeact study status``: each job's state from the runs' own files, as ``maeact status`` reads a run.
 
 done (its results in the study folder), failed (the runner's record: stage, status, log), training (step k of
-n, time left), evaluating (episodes i of n), stopped (a run folder no process works in: a rerun resumes it) or
-queued (nothing yet).
+n, time left), evaluating (episodes i of n), stopped (a run folder no process works in, at its training's last
+logged step or, trained, its interrupted evaluation's episodes: a rerun resumes it) or queued (nothing yet).
 """
 
 from __future__ import annotations
@@ -52,7 +52,12 @@ def job_line(job: Job, state: dict) -> str:
         step = status.step or 0
         left = f", ~{duration(status.train_left_s)} left" if status.train_left_s is not None else ""
         return f"training   step {step} / {status.steps}{left}"
-    where = f"at step {status.step} / {status.steps}" if status.step is not None else "before its first step"
+    interrupted = [e for e in status.evaluations if e.progress is not None]  # journalled, no process in it
+    if interrupted and status.trained:
+        p = interrupted[0].progress
+        where = f"evaluating {interrupted[0].folder}: {p.done} / {p.total or '?'} episodes"
+    else:
+        where = f"at step {status.step} / {status.steps}" if status.step is not None else "before its first step"
     return f"stopped    {where} (no process works in it: `maeact study run` resumes it)"
 
 

@@ -71,6 +71,21 @@ def test_status_reads_training_selection_and_evaluations(runs):
     assert f"at step 4 ({tasks}); best" in text
 
 
+def test_a_study_job_stopped_in_its_evaluation_says_how_far_it_got(runs, tmp_path):
+    """`maeact study status` of a trained job whose reported evaluation was stopped: the journal's episodes, not
+    the training's last step (which a stopped training shows)."""
+    from maeact.study.manifest import Job
+    from maeact.study.status import job_line
+
+    [folder] = find_runs(runs)
+    job = Job("row", "row", 0, "mini/mae_act_ukh", "mini/mae_act_ukh", (), str(folder), str(tmp_path / "results"),
+              "state", 1, "fp32", ("best_success",))  # fmt: skip
+    assert (
+        job_line(job, {})
+        == "stopped    evaluating eval: 2 / 3 episodes (no process works in it: `maeact study run` resumes it)"
+    )
+
+
 def test_status_asks_the_locks_whether_a_process_trains_or_evaluates(runs):
     """The locks `maeact train` and `maeact eval` hold (taken here as they take them) tell a live run from a dead
     one at once; a run's files only age."""
