@@ -13,10 +13,14 @@ from fnmatch import fnmatch
 from pathlib import Path
 from typing import Any
 
-_SLOW_WRITE_S = float(os.environ.get("MAEACT_TEST_SLOW_WRITE_S", "0") or 0)
-"""Seconds an atomic write waits before its rename: only the reliability tests set it."""
-_SLOW_WRITE_GLOB = os.environ.get("MAEACT_TEST_SLOW_WRITE_GLOB", "") or "*"
-"""Which writes wait (a pattern of the file's name): the one a test kills inside, not every file the run writes."""
+
+def _slow_write_s(name: str) -> float:
+    """Seconds the atomic write of a file called ``name`` waits before its rename: a test hook that widens the
+    window of a kill. ``MAEACT_TEST_SLOW_WRITE_S`` sets it, ``MAEACT_TEST_SLOW_WRITE_GLOB`` (a name pattern)
+    limits it to the file a test kills inside; read at each write, since a test's process may be forked from one
+    that imported this module before the test set them."""
+    seconds = float(os.environ.get("MAEACT_TEST_SLOW_WRITE_S", "0") or 0)
+    return seconds if seconds and fnmatch(name, os.environ.get("MAEACT_TEST_SLOW_WRITE_GLOB", "") or "*") else 0.0
 
 
 @contextmanager
@@ -32,8 +36,8 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
     tmp_path.chmod(0o666 & ~umask)  # mkstemp makes it private; the final file gets the usual permissions
     try:
         yield tmp_path
-        if _SLOW_WRITE_S and fnmatch(path.name, _SLOW_WRITE_GLOB):  # test hook: widen the window of a kill
-            time.sleep(_SLOW_WRITE_S)
+        if delay := _slow_write_s(path.name):
+            time.sleep(delay)
         os.replace(tmp_path, path)
     finally:
         tmp_path.unlink(missing_ok=True)

@@ -8,10 +8,8 @@ from __future__ import annotations
 import json
 import os
 import re
-import signal
 import socket
 import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -25,6 +23,7 @@ from maeact.recording.run_recording import APPLICATION_ID, RUN_RECORDING
 from maeact.recording.segments import recording_id, rerun_cli
 from maeact.recording.view import run_recording, viewer_command
 from tests.conftest import TINY_MAE_ACT
+from tests.launch import CliProcess, run_cli
 
 STEPS = 12
 """Control steps of a selection episode here."""
@@ -117,8 +116,8 @@ def test_a_run_killed_inside_the_recording_write_leaves_a_readable_file(tiny_dat
     args = [f"data.root={tiny_dataset_root}", f"data.cache_dir={tmp_path / 'cache'}", *TINY_MAE_ACT, *WATCHED,
             "train.steps=4", "train.ckpt_every=2", f"out={out}"]  # fmt: skip
     env = {**os.environ, "MAEACT_TEST_SLOW_WRITE_S": "0.5", "MAEACT_TEST_SLOW_WRITE_GLOB": RUN_RECORDING}
-    cmd = [sys.executable, "-m", "maeact.cli", "train", "recipe=mini/mae_act_ukh", *args]
-    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    cmd = ["train", "recipe=mini/mae_act_ukh", *args]
+    proc = CliProcess(cmd, env)  # the command line in a process of its own
     path = out / RUN_RECORDING
     deadline = time.monotonic() + 240
     try:
@@ -128,14 +127,14 @@ def test_a_run_killed_inside_the_recording_write_leaves_a_readable_file(tiny_dat
                 break  # inside the write of the second point's segment
             time.sleep(0.02)
         assert proc.poll() is None, "the run ended before the kill"
-        proc.send_signal(signal.SIGKILL)
     finally:
-        proc.wait()
+        proc.kill()
+        proc.communicate()
     assert list(out.glob(f".{RUN_RECORDING}.*.tmp"))  # killed inside the write
     assert RunLayout.read(path).steps == [2]  # the last complete merge
     subprocess.run([*rerun_cli(), "rrd", "verify", str(path)], check=True, capture_output=True)
     first = recording_id(path)
-    done = subprocess.run([*cmd, "resume=true"], env={**os.environ}, capture_output=True, text=True)
+    done = run_cli([*cmd, "resume=true"])
     assert done.returncode == 0, done.stderr[-2000:]
     assert recording_id(path) == first and RunLayout.read(path).steps == [2, 4]  # step 4 redone from last.pt
     assert not list(out.glob(".*.tmp"))
@@ -180,8 +179,7 @@ def test_bad_watching_settings_are_one_line_errors(tmp_path):
     for override, message in bad.items():
         with pytest.raises(RecipeError, match=re.escape(message)):
             load_recipe("mini/mae_act_ukh", [override])
-    done = subprocess.run([sys.executable, "-m", "maeact.cli", "train", "recipe=mini/mae_act_ukh", "train.rerun=on"],
-                          capture_output=True, text=True)  # fmt: skip
+    done = run_cli(["train", "recipe=mini/mae_act_ukh", "train.rerun=on"])
     assert done.returncode == 2 and done.stderr.strip().splitlines() == [
         "error: train.rerun must be one of off|file|serve, got 'True'"  # YAML reads on as true
     ]
@@ -191,7 +189,7 @@ def test_bad_watching_settings_are_one_line_errors(tmp_path):
     (run / "config.yaml").write_text("train:\n  rerun: file\n")
     with pytest.raises(FileNotFoundError, match=r"has no rollouts\.rrd yet"):
         run_recording(run)
-    done = subprocess.run([sys.executable, "-m", "maeact.cli", "view", str(run)], capture_output=True, text=True)
+    done = run_cli(["view", str(run)])
     assert done.returncode == 2 and done.stderr.startswith("error: run folder") and "\n" not in done.stderr.strip()
 
 
@@ -206,6 +204,5 @@ def test_view_opens_a_run_folders_recording(tmp_path):
     stream.disconnect()
     assert run_recording(run) == (run / RUN_RECORDING, None)
     assert viewer_command(run / RUN_RECORDING, web=True)[-2:] == [str(run / RUN_RECORDING), "--web-viewer"]
-    done = subprocess.run([sys.executable, "-m", "maeact.cli", "view", str(run), "--no-open"], capture_output=True,
-                          text=True)  # fmt: skip
+    done = run_cli(["view", str(run), "--no-open"])
     assert done.returncode == 0 and f"recording: {run / RUN_RECORDING}" in done.stdout

@@ -1,6 +1,8 @@
 """The standing reliability suite (issue 12): kill -9 and resume, interrupted collection, and every bad input.
 
-Each kill case runs the real command line in a subprocess, as a user would: a kill lands at a random point or,
+Each kill case runs the real command line in a process of its own, as a user would (forked from the preloaded
+fork server, ``tests/launch.py``; the torchrun and SIGINT-at-start cases start real interpreters): a kill lands at
+a random point or,
 with the ``MAEACT_TEST_SLOW_WRITE_S`` hook slowing the atomic writes of one file, inside its write. The bad inputs
 run through the CLI's entry point in one process (one torch import, not one per case) and must each return
 status 2 with a single ``error:`` line, never a traceback. The suite prints what it measured (``-s``).
@@ -14,6 +16,7 @@ import os
 import random
 import shutil
 import signal
+import socket
 import subprocess
 import sys
 import threading
@@ -37,6 +40,7 @@ from maeact.training.hooks import RunState, truncate_scalars
 from maeact.training.lock import RunFolderLock
 from maeact.training.preempt import TrainingStopped, stop_on_signals
 from tests.conftest import TINY_MAE_ACT
+from tests.launch import CliProcess, kill_when, run_cli
 
 MAEACT = [sys.executable, "-m", "maeact.cli"]
 CKPT_EVERY = 4
@@ -53,9 +57,9 @@ def _env(slow_write_s: float = 0.0, slow: str = "last.pt") -> dict[str, str]:
     return env
 
 
-def _train_cmd(root: Path, cache: Path, out: Path, *extra: str) -> list[str]:
+def _train_args(root: Path, cache: Path, out: Path, *extra: str) -> list[str]:
+    """``maeact train`` of the tiny MAE-ACT run into ``out`` (the command line after ``maeact``)."""
     return [
-        *MAEACT,
         "train",
         "recipe=mini/mae_act_ukh",
         *TRAIN,
@@ -64,21 +68,6 @@ def _train_cmd(root: Path, cache: Path, out: Path, *extra: str) -> list[str]:
         f"out={out}",
         *extra,
     ]
-
-
-def _kill_when(cmd: list[str], ready, *, env: dict, timeout: float = 120.0) -> None:
-    """Start ``cmd``, SIGKILL it as soon as ``ready()`` holds (it must not finish first; a failed wait kills it
-    too, so no process outlives the test)."""
-    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    deadline = time.monotonic() + timeout
-    try:
-        while not ready():
-            assert proc.poll() is None, f"{cmd[3]} finished before the kill point"
-            assert time.monotonic() < deadline, "kill point never reached"
-            time.sleep(0.02)
-    finally:
-        proc.kill()
-        proc.wait()
 
 
 @contextlib.contextmanager
@@ -128,7 +117,7 @@ def _logged_step(out: Path) -> int:
 
 
 def _train_here(root: Path, cache: Path, out: Path, *extra: str) -> Path:
-    """What ``_train_cmd`` runs, trained in this process (a reference or a fixture needs no interpreter of its own:
+    """What ``_train_args`` runs, trained in this process (a reference or a fixture needs no interpreter of its own:
     the same seed trains the same run in any process, at any thread count)."""
     from maeact.training import train
 
@@ -141,17 +130,17 @@ def test_training_killed_anywhere_resumes_to_identical_parameters(tiny_dataset_r
     cache = tmp_path / "cache"
     whole = _train_here(tiny_dataset_root, cache, tmp_path / "whole")  # the reference; every launch below is the CLI
     split = tmp_path / "split"
-    cmd = _train_cmd(tiny_dataset_root, cache, split, "resume=true")  # every launch after the first
+    cmd = _train_args(tiny_dataset_root, cache, split, "resume=true")  # every launch after the first
     lost: list[int] = []
 
     def kill_and_count(ready, slow_write_s: float, launch: list[str] = cmd) -> None:
         """Kill at ``ready``; record the steps the kill cost (logged steps beyond the surviving last.pt)."""
-        _kill_when(launch, ready, env=_env(slow_write_s=slow_write_s))
+        kill_when(launch, ready, env=_env(slow_write_s=slow_write_s))
         saved = read_checkpoint(split / "last.pt")["step"] if (split / "last.pt").exists() else 0
         lost.append(_logged_step(split) - saved)
 
     # 1: inside the very first checkpoint write (no last.pt yet): the next start must begin anew, cleanly
-    kill_and_count(lambda: any(split.glob(".last.pt.*.tmp")), 1.0, _train_cmd(tiny_dataset_root, cache, split))
+    kill_and_count(lambda: any(split.glob(".last.pt.*.tmp")), 1.0, _train_args(tiny_dataset_root, cache, split))
     assert not (split / "last.pt").exists() and any(split.glob(".*.tmp"))
     # 2 and 3: at a random point after a resume point exists, and inside a later checkpoint write
     rng = random.Random(0)
@@ -170,7 +159,7 @@ def test_training_killed_anywhere_resumes_to_identical_parameters(tiny_dataset_r
     # its step, writes last.pt there and stops with the shell's status for it; nothing is lost
     resumed_at = read_checkpoint(split / "last.pt")["step"]
     truncate_scalars(split / "metrics", resumed_at)  # as the resume will: a row past it is then the new run's
-    proc = subprocess.Popen(cmd, env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    proc = CliProcess(cmd, _env())
     deadline = time.monotonic() + 120
     while _logged_step(split) <= resumed_at or _logged_step(split) % CKPT_EVERY != 1:  # it stops at this step or
         # the next: neither is a periodic checkpoint's
@@ -185,7 +174,7 @@ def test_training_killed_anywhere_resumes_to_identical_parameters(tiny_dataset_r
                                                "continue")  # fmt: skip
     assert stopped % CKPT_EVERY in (1, 2) and stopped == _logged_step(split)  # between periodic saves, none lost
     lost.append(0)
-    done = subprocess.run(cmd, env=_env(), capture_output=True, text=True)
+    done = run_cli(cmd, _env())
     assert done.returncode == 0, done.stderr[-2000:]
     print(f"\nkills survived: 3 (first inside the first checkpoint write; then {delay:.2f} s after a resume point "
           f"existed or at step 16, last.pt at step {step_at_kill}; then inside a later write), then a SIGTERM at "
@@ -272,11 +261,11 @@ def test_interrupted_collection_resumes_to_identical_files(tmp_path):
     # instead of ~12; byte-identical image episodes are test_collect.py's shard test.
     args = ["collect", "--task", "transfer_cube", "--episodes", "3", "--cameras", ""]
     whole, split = tmp_path / "whole", tmp_path / "split"
-    subprocess.run([*MAEACT, *args, "--out", str(whole)], env=_env(), check=True, capture_output=True)
-    cmd = [*MAEACT, *args, "--out", str(split)]
-    _kill_when(cmd, lambda: any(split.glob(".episode_1.hdf5.*.tmp")), env=_env(slow_write_s=1.0, slow="episode_*.hdf5"))
+    assert run_cli([*args, "--out", str(whole)], _env()).returncode == 0
+    cmd = [*args, "--out", str(split)]
+    kill_when(cmd, lambda: any(split.glob(".episode_1.hdf5.*.tmp")), env=_env(slow_write_s=1.0, slow="episode_*.hdf5"))
     assert (split / "episode_0.hdf5").is_file() and not (split / "episode_1.hdf5").exists()
-    subprocess.run(cmd, env=_env(), check=True, capture_output=True)
+    assert run_cli(cmd, _env()).returncode == 0
     names = sorted(p.name for p in whole.glob("episode_*.hdf5"))
     assert names == sorted(p.name for p in split.glob("episode_*.hdf5")) and len(names) == 3
     for name in names:
@@ -352,8 +341,8 @@ def test_a_training_started_with_sigint_ignored_ignores_it_and_stops_on_sigterm(
     """The real command, started as `cmd &` from a script starts it (SIGINT ignored): a SIGINT changes nothing,
     the run trains on; a SIGTERM then stops it at a step boundary with last.pt there, status 143."""
     out = tmp_path / "run"
-    cmd = _train_cmd(tiny_dataset_root, tmp_path / "cache", out, "train.steps=100000", "train.val_every=100000",
-                     "train.ckpt_every=100000")  # fmt: skip
+    forever = ["train.steps=100000", "train.val_every=100000", "train.ckpt_every=100000"]
+    cmd = [*MAEACT, *_train_args(tiny_dataset_root, tmp_path / "cache", out, *forever)]
     proc = subprocess.Popen(cmd, env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))  # fmt: skip
 
@@ -505,7 +494,7 @@ def test_evaluation_killed_half_way_resumes_to_the_same_report(tiny_dataset_root
             return 0
         return sum(map(_is_json, journal.read_text().splitlines()[1:]))
 
-    _kill_when([*MAEACT, *args, "--out", str(split)], lambda: journalled() >= 3, env=_env())
+    kill_when([*args, "--out", str(split)], lambda: journalled() >= 3, env=_env())
     kept = journalled()
     assert not (split / "eval.json").exists() and kept >= 3
     progress = journal_progress(split)  # what `maeact status` shows of the killed evaluation
@@ -515,7 +504,7 @@ def test_evaluation_killed_half_way_resumes_to_the_same_report(tiny_dataset_root
     lines = journal.read_text().splitlines()
     with open(journal, "a") as f:
         f.write('{"job": "torn by the kill')  # what a kill inside a write leaves: dropped, that episode reruns
-    done = subprocess.run([*MAEACT, *args, "--out", str(split)], env=_env(), capture_output=True, text=True)
+    done = run_cli([*args, "--out", str(split)], _env())
     assert done.returncode == 0, done.stderr[-2000:]
     assert f"resuming: {kept} episodes" in done.stdout + done.stderr
     b = json.loads((split / "eval.json").read_text())
@@ -933,41 +922,53 @@ def test_every_bad_input_is_one_clean_line(bad_inputs):
         assert not list((tmp / f"cache_{name}").glob("*.building*")), f"{name}: a failed cache build left files"
 
 
+def _ranks(argv: list[str], world_size: int = 2) -> list[CliProcess]:
+    """``maeact <argv>`` as the ranks of one job, each with the variables torchrun gives its workers."""
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    job = {"WORLD_SIZE": str(world_size), "LOCAL_WORLD_SIZE": str(world_size), "MASTER_ADDR": "127.0.0.1",
+           "MASTER_PORT": str(port)}  # fmt: skip
+    return [CliProcess(argv, {**_env(), **job, "RANK": str(r), "LOCAL_RANK": str(r)}) for r in range(world_size)]
+
+
 def test_ddp_ranks_agree_on_a_cut_selection_rollout_redo(tiny_dataset_root, tmp_path):
-    """Under torchrun rank 0 alone rolls out; a stop signal that cuts the resumed run's redo of a cut rollout
-    must stop every rank (the other ranks would otherwise train on, their first gradient all-reduce waiting for
-    a rank that left). Two gloo processes: cut at step 4, the redo cut again, then the run ends as it should,
-    with one data stream per rank and rank 0 alone logging (the DDP run's checks, with no launch of their own)."""
+    """Under DDP rank 0 alone rolls out; a stop signal that cuts the resumed run's redo of a cut rollout must
+    stop every rank (the other ranks would otherwise train on, their first gradient all-reduce waiting for a
+    rank that left). Two gloo ranks: cut at step 4 (SIGTERM to every rank, as torchrun forwards it), the redo cut
+    again, then the run ends under torchrun itself, with one data stream per rank and rank 0 alone logging (the
+    DDP run's checks, with no launch of their own). The cut launches start their ranks as torchrun would (its
+    variables, no agent process)."""
     out = tmp_path / "ddp"
-    torchrun = [sys.executable, "-m", "torch.distributed.run", "--standalone", "--nproc_per_node", "2"]
-    cmd = [*torchrun, "-m", "maeact.cli", "train", "recipe=mini/mae_act_ukh", *TRAIN, *ROLLOUTS,
-           "train.eval_episodes=9", f"data.root={tiny_dataset_root}", f"data.cache_dir={tmp_path / 'cache'}",
-           f"out={out}"]  # fmt: skip
+    args = ["train", "recipe=mini/mae_act_ukh", *TRAIN, *ROLLOUTS, "train.eval_episodes=9",
+            f"data.root={tiny_dataset_root}", f"data.cache_dir={tmp_path / 'cache'}", f"out={out}"]  # fmt: skip
     journal = out / "eval" / "step_4" / "episodes.journal.jsonl"
 
     def episodes_done() -> int:
         return sum(map(_is_json, journal.read_text().splitlines()[1:])) if journal.is_file() else 0
 
-    for launch in (cmd, [*cmd, "resume=true"]):  # the first launch's rollout at step 4 is cut, then the redo
+    for launch in (args, [*args, "resume=true"]):  # the first launch's rollout at step 4 is cut, then the redo
         before = episodes_done()
-        proc = subprocess.Popen(launch, env=_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                                start_new_session=True)  # fmt: skip
+        ranks = _ranks(launch)
         try:
             deadline = time.monotonic() + 120
             while episodes_done() <= before:
-                assert proc.poll() is None and time.monotonic() < deadline, "the rollout never started"
+                assert all(r.poll() is None for r in ranks) and time.monotonic() < deadline, "no rollout started"
                 time.sleep(0.01)
-            proc.send_signal(signal.SIGTERM)  # torchrun forwards it to both ranks
-            stderr = proc.communicate(timeout=90)[1]
-        finally:  # torchrun and its ranks, should a wait above fail
-            with contextlib.suppress(ProcessLookupError):
-                os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait()
+            for rank in ranks:
+                rank.send_signal(signal.SIGTERM)
+            stderr = "".join(rank.communicate(timeout=90)[1] for rank in ranks)
+        finally:  # should a wait above fail
+            for rank in ranks:
+                rank.kill()
         assert "stopped by SIGTERM at step 4/8" in stderr, stderr[-3000:]
         assert "\nerror: " not in stderr, stderr[-3000:]  # e.g. a rank's "Connection closed by peer"
+        assert all(r.returncode == 128 + signal.SIGTERM for r in ranks), [r.returncode for r in ranks]
         last = read_checkpoint(out / "last.pt")
         assert last["step"] == 4 and last["extra"]["pending_rollout"] == 4
         assert episodes_done() < 18 and not (out / "eval" / "step_4" / "eval.json").exists()
+    torchrun = [sys.executable, "-m", "torch.distributed.run", "--standalone", "--nproc_per_node", "2"]
+    cmd = [*torchrun, "-m", "maeact.cli", *args]
     done = subprocess.run([*cmd, "resume=true"], env=_env(), capture_output=True, text=True, timeout=180)
     assert done.returncode == 0, done.stderr[-3000:]
     assert f"run folder: {out}" in done.stdout
