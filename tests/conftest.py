@@ -37,18 +37,19 @@ SIMULATION_MODULES = {"test_reliability", "test_collect", "test_evaluate", "test
 
 LONGEST = (
     "tests/study/test_study.py::test_a_study_killed_half_way",
-    "tests/training/test_reliability.py::test_ddp_ranks_agree",
-    "tests/training/test_reliability.py::test_training_killed_anywhere",
-    "tests/recording/test_run_recording.py::test_a_run_killed_inside_the_recording_write",
     "tests/project/test_gpu_check.py::",
-    "tests/viz/test_viz_precision_pairs.py::test_precision_pairs_figure",
     "tests/study/test_study.py::test_a_failed_stage",
-    "tests/training/test_reliability.py::test_evaluation_killed_half_way",
+    "tests/training/test_reliability.py::test_ddp_ranks_agree",
+    "tests/viz/test_viz_precision_pairs.py::test_precision_pairs_figure",
     "tests/training/test_reliability.py::test_every_bad_input",
-    "tests/training/test_reliability.py::test_interrupted_collection",
-    "tests/training/test_train_logging.py::test_wandb",
+    "tests/evaluation/test_evaluate.py::test_trainer_evaluates_rollouts",
+    "tests/training/test_reliability.py::test_training_killed_anywhere",
     "tests/data/test_collect.py::test_multisampling_is_a_dataset_setting",
-    "tests/data/test_collect.py::test_shards_together",
+    "tests/envs/test_six_tasks.py::test_six_task_mae_act_trains_and_evaluates",
+    "tests/training/test_reliability.py::test_interrupted_collection",
+    "tests/training/test_reliability.py::test_evaluation_killed_half_way",
+    "tests/training/test_train_logging.py::test_wandb",
+    "tests/recording/test_run_recording.py::test_a_run_killed_inside_the_recording_write",
 )
 """Node id prefixes of the longest tests, longest first (``--durations`` on the 2-core AVX2 machine, 2026-12-25):
 started first, so that none of them is left running alone at the end."""
