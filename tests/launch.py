@@ -1,7 +1,7 @@
 """The command line in a process of its own, started from the preloaded fork server instead of a new interpreter.
 
-A kill-and-resume test launches ``maeact train`` five or six times; a fresh interpreter spends ~4.5 s of CPU on
-importing torch and tensordict before the first line of the command runs, most of a tiny run's cost on two
+A kill-and-resume test launches ``maeact train`` five or six times; a fresh interpreter spends ~5 s of CPU on
+importing torch, tensordict and torchrl before the first line of the command runs, most of a tiny run's cost on two
 shared cores. A process forked from :func:`maeact.pool.fresh_context`'s server (which imported maeact, torch and
 tensordict once) starts in ~0.1 s and is otherwise what a user's shell starts: its own pid (kill -9 kills it
 alone), signals, environment, working folder, file descriptors 1 and 2, and the exit status of
@@ -25,12 +25,10 @@ from pathlib import Path
 from maeact.pool import fresh_context
 
 
-def _run(argv: list[str], env: dict[str, str], stdout: str, stderr: str, new_session: bool) -> None:
-    """The child: become the command's process (environment, streams, session), then exit as its CLI would."""
+def _run(argv: list[str], env: dict[str, str], stdout: str, stderr: str) -> None:
+    """The child: become the command's process (environment, streams), then exit as its CLI would."""
     os.environ.clear()
     os.environ.update(env)
-    if new_session:
-        os.setsid()
     if env.get("PYTHONWARNINGS") == "ignore":  # read at an interpreter's start, which this process had not
         warnings.simplefilter("ignore")
     for fd, path in ((1, stdout), (2, stderr)):
@@ -55,16 +53,14 @@ def _run(argv: list[str], env: dict[str, str], stdout: str, stderr: str, new_ses
 class CliProcess:
     """A running ``maeact <argv>``, with the parts of :class:`subprocess.Popen` the tests use."""
 
-    def __init__(self, argv: list[str], env: dict[str, str] | None = None, *, new_session: bool = False):
+    def __init__(self, argv: list[str], env: dict[str, str] | None = None):
         self.args = list(argv)
         self._folder = tempfile.mkdtemp(prefix="maeact-cli-")
         self._out, self._err = (os.path.join(self._folder, name) for name in ("stdout", "stderr"))
         for path in (self._out, self._err):
             Path(path).touch()
         env = dict(os.environ if env is None else env)
-        self._process = fresh_context().Process(
-            target=_run, args=(self.args, env, self._out, self._err, new_session), daemon=False
-        )
+        self._process = fresh_context().Process(target=_run, args=(self.args, env, self._out, self._err), daemon=False)
         self._process.start()
         self.pid: int = self._process.pid
 
