@@ -161,7 +161,7 @@ def write_report(
         "execute_steps": protocol.execute_steps or recipe.model.chunk_size,
         **({"task_oracle": True} if protocol.task_oracle else {}),  # reports without the diagnostic stay as they were
         "group": protocol.group,
-        **({"device": device_type(device)} if device_type(device) != "cpu" else {}),  # CPU reports as they were
+        **({"device": kind} if (kind := device_type(device)) != "cpu" else {}),  # CPU reports as they were
         "hash": protocol.digest(device),
     }
     if shard is not None:

@@ -106,9 +106,16 @@ def log_path(job: Job, stage: str, logs: Path) -> Path:
     return logs / f"{job.unit}_seed{job.seed}.{stage}.log"
 
 
-def _run(job: Job, stage: str, cmd: list[str], logs: Path, spawn: Spawn) -> None:
+def _run(job: Job, stage: str, cmd: list[str], logs: Path, spawn: Spawn, clock: str) -> None:
+    """One launch of a stage; its wall time is added to the run's ``clock`` entry whether it finishes, fails or is
+    stopped (a stopped training resumes from last.pt, a stopped evaluation from its journal: nothing is replayed)."""
     log = log_path(job, stage, logs)
-    code = spawn(cmd, _env(job), log)
+    t0 = time.time()
+    try:
+        code = spawn(cmd, _env(job), log)
+    finally:
+        if Path(job.run_dir).is_dir():  # a training that failed before its first file has no run folder
+            _add_clock(Path(job.run_dir), clock, time.time() - t0)
     if code in STOP_CODES:
         raise StageStopped(f"{job.key}: {stage} stopped by a signal (status {code}); a rerun resumes it")
     if code != 0:
@@ -122,12 +129,7 @@ def train_stage(job: Job, logs: Path, spawn: Spawn = spawn_process) -> None:
     resume = "true" if (run / "last.pt").is_file() else "false"
     cmd = _maeact("train", f"recipe={job.recipe}", f"out={run}", f"train.seed={job.seed}", f"resume={resume}",
                   *job.overrides)  # fmt: skip
-    t0 = time.time()
-    try:
-        _run(job, "train", cmd, logs, spawn)
-    finally:  # a stopped launch's time counts too: the stage's wall time over every launch
-        if run.is_dir():
-            _add_clock(run, "train_stage_s", time.time() - t0)
+    _run(job, "train", cmd, logs, spawn, "train_stage_s")  # start-up, stops and the final rollout included
 
 
 def _newer(report: Path, ckpt: Path) -> bool:
@@ -140,7 +142,7 @@ def _clock(run: Path) -> dict:
 
 
 def _add_clock(run: Path, key: str, seconds: float) -> None:
-    """The evaluation's wall time summed over every launch (a resumed evaluation's too)."""
+    """A stage's wall time summed over every launch (a resumed one's too)."""
     clock = _clock(run)
     clock[key] = clock.get(key, 0.0) + seconds
     write_atomic(run / ".study_clock.json", lambda p: p.write_text(json.dumps(clock)))
@@ -155,11 +157,7 @@ def _evaluate(job: Job, ckpt: Path, out: Path, te: str, protocol: ReportSpec, lo
                   "--out", str(out), *extra)  # fmt: skip
     cmd += ["--max-steps", str(protocol.max_steps)] if protocol.max_steps else []
     cmd += ["--group", str(protocol.group)]
-    t0 = time.time()
-    try:
-        _run(job, stage, cmd, logs, spawn)
-    finally:  # a stopped launch's episodes are journalled and not replayed: its time counts too
-        _add_clock(Path(job.run_dir), f"{stage}_s", time.time() - t0)
+    _run(job, stage, cmd, logs, spawn, f"{stage}_s")
 
 
 def _copy_atomic(src: Path, dest: Path) -> None:
