@@ -14,6 +14,7 @@ from __future__ import annotations
 import atexit
 import os
 import signal
+import socket
 import subprocess
 import sys
 import tempfile
@@ -118,3 +119,10 @@ def kill_when(argv: list[str], ready, *, env: dict[str, str] | None = None, time
     finally:
         proc.kill()
         proc.communicate(timeout=30)
+
+
+def free_port() -> int:
+    """A TCP port on 127.0.0.1 that nothing listens on now (a rendezvous or a viewer to start)."""
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]

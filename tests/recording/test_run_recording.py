@@ -23,7 +23,7 @@ from maeact.recording.run_recording import APPLICATION_ID, RUN_RECORDING
 from maeact.recording.segments import recording_id, rerun_cli
 from maeact.recording.view import run_recording, viewer_command
 from tests.conftest import TINY_MAE_ACT
-from tests.launch import CliProcess, run_cli
+from tests.launch import CliProcess, free_port, run_cli
 
 STEPS = 12
 """Control steps of a selection episode here."""
@@ -140,17 +140,11 @@ def test_a_run_killed_inside_the_recording_write_leaves_a_readable_file(tiny_dat
     assert not list(out.glob(".*.tmp"))
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 def test_serve_streams_while_training_and_a_taken_port_is_one_line(tiny_dataset_root, tmp_path, monkeypatch):
     import maeact.training.selection as selection
     from maeact.training import train
 
-    port = _free_port()
+    port = free_port()
     seen: list[bool] = []
     record = selection.record_selection
 

@@ -16,7 +16,6 @@ import os
 import random
 import shutil
 import signal
-import socket
 import subprocess
 import sys
 import threading
@@ -40,7 +39,7 @@ from maeact.training.hooks import RunState, truncate_scalars
 from maeact.training.lock import RunFolderLock
 from maeact.training.preempt import TrainingStopped, stop_on_signals
 from tests.conftest import TINY_MAE_ACT
-from tests.launch import CliProcess, kill_when, run_cli
+from tests.launch import CliProcess, free_port, kill_when, run_cli
 
 MAEACT = [sys.executable, "-m", "maeact.cli"]
 CKPT_EVERY = 4
@@ -924,11 +923,8 @@ def test_every_bad_input_is_one_clean_line(bad_inputs):
 
 def _ranks(argv: list[str], world_size: int = 2) -> list[CliProcess]:
     """``maeact <argv>`` as the ranks of one job, each with the variables torchrun gives its workers."""
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        port = s.getsockname()[1]
     job = {"WORLD_SIZE": str(world_size), "LOCAL_WORLD_SIZE": str(world_size), "MASTER_ADDR": "127.0.0.1",
-           "MASTER_PORT": str(port)}  # fmt: skip
+           "MASTER_PORT": str(free_port())}  # fmt: skip
     return [CliProcess(argv, {**_env(), **job, "RANK": str(r), "LOCAL_RANK": str(r)}) for r in range(world_size)]
 
 
